@@ -1,0 +1,64 @@
+"""The ``relags`` command: one command, many subcommands.
+
+Each module in :mod:`flows.commands` registers its subcommands with ``register(app)``. Bad input
+(:class:`relags.errors.InputError`) becomes one line on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import importlib
+import logging
+import pkgutil
+import sys
+
+import typer
+
+from relags.errors import InputError
+
+app = typer.Typer(
+    name="relags",
+    help="ReLaGS batch system: hierarchical language Gaussian scenes, 3D scene graphs, benchmarks.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+
+def _register_all() -> None:
+    import flows.commands as pkg
+
+    for mod in sorted(pkgutil.iter_modules(pkg.__path__), key=lambda m: m.name):
+        module = importlib.import_module(f"flows.commands.{mod.name}")
+        if hasattr(module, "register"):
+            module.register(app)
+
+
+_register_all()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the console script; returns the exit code."""
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        app(args=argv, standalone_mode=False)
+    except InputError as e:
+        print(f"relags: error: {e}", file=sys.stderr)
+        return 2
+    except typer.Exit as e:
+        return int(e.exit_code or 0)
+    except SystemExit as e:  # click's usage errors
+        return int(e.code or 0) if isinstance(e.code, int) else 2
+    except Exception as e:  # click.ClickException and friends
+        import click
+
+        if isinstance(e, click.exceptions.Abort):
+            return 130
+        if isinstance(e, click.ClickException):
+            e.show()
+            return 2
+        raise
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,250 @@
+"""Run configuration: one frozen dataclass per stage, composed into :class:`RunConfig`.
+
+Every field carries its documentation in ``metadata["help"]`` (it becomes CLI help). Defaults are
+the paper's values as stated in ``ALGORITHMS.md``. The resolved config is saved as YAML beside the
+outputs and its :func:`config_hash` keys the cache: the same values give the same hash in every
+process and on every machine.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import typing
+from dataclasses import dataclass, field, fields, is_dataclass, replace
+from pathlib import Path
+from typing import Any, Iterable
+
+import yaml
+
+from relags.errors import ConfigError
+
+
+def F(default: Any, help: str) -> Any:  # noqa: A002 - "help" reads best at the call sites
+    """A documented dataclass field."""
+    return field(default=default, metadata={"help": help})
+
+
+@dataclass(frozen=True)
+class RenderConfig:
+    """Rasterisation shared by every stage that renders."""
+
+    device: str = F("cpu", "Where to rasterise: 'cpu' (numba) or 'cuda' (torch).")
+    near: float = F(0.2, "Gaussians with view depth <= near are culled (ALGORITHMS.md §1).")
+
+
+@dataclass(frozen=True)
+class PruneConfig:
+    """Maximum Weight Pruning (paper §3.2, ALGORITHMS.md §2)."""
+
+    enabled: bool = F(True, "Apply MWP; when false every Gaussian is kept.")
+    tau_contrib: float = F(5e-4, "Keep Gaussians whose max weight over all views is > tau_contrib (strict).")
+
+
+@dataclass(frozen=True)
+class HierarchyConfig:
+    """THGS hierarchy: KNN graph, SAM reweighting, cut-pursuit superpoints, level merging (§3)."""
+
+    knn_k: int = F(10, "Neighbours per Gaussian in the 6-D KNN graph (§3a).")
+    knn_color_weight: float = F(0.3, "Weight of rgb in the 6-D KNN space [x, y, z, w·r, w·g, w·b].")
+    knn_radius: float = F(2.0, "Neighbours farther than this in the 6-D space are dropped.")
+    code_dim: int = F(20, "Dimension of the random unit mask codes used for tracing (§3b).")
+    zero_scale: float = F(1.0, "Scale of the background code while tracing (0.2 for LERF, 1 for ScanNet).")
+    reweight_tau: float = F(0.85, "Cosine above which a traced Gaussian takes a mask label in reweighting (§3b).")
+    reweight_neg: float = F(0.1, "d' = d + neg_step·neg − pos_step·pos: step for differing labels.")
+    reweight_pos: float = F(0.02, "Step for equal labels in the reweighting.")
+    reweight_clamp: float = F(25.0, "neg and pos are clamped to [0, clamp].")
+    cp_coord_weight: float = F(0.1, "Cut-pursuit weight of the position coordinates (on squared differences).")
+    cp_edge_scale: float = F(0.1, "Cut-pursuit edge weight = scale / (1 + d'/mean(d')).")
+    cp_min_comp: int = F(10, "Cut-pursuit minimum component size.")
+    cp_iterations: int = F(15, "Cut-pursuit iterations.")
+    cp_dif_tol: float = F(1e-2, "Cut-pursuit convergence tolerance.")
+    cp_split_damp: float = F(0.7, "Cut-pursuit split damping ratio.")
+    cp_threads: int = F(0, "Cut-pursuit threads (0 = numba's thread count).")
+    sh_viewpoint: tuple[float, float, float] = F((0.0, -1.0, 3.5), "Point from which SH colours are evaluated.")
+    thres_connect: tuple[float, float, float] = F((0.9, 0.7, 0.7), "Region-growing thresholds of levels 1..3 (§3d).")
+    merge_tau: float = F(0.85, "Cosine above which a traced Gaussian takes a mask label when merging.")
+    adj_knn: int = F(8, "Neighbours of Gaussian centres that define primitive adjacency.")
+    adj_hops: int = F(2, "Primitive neighbours up to this many hops take part in region growing.")
+    small_max_primitives: int = F(2, "At the last level, regions of <= this many primitives ...")
+    small_min_gaussians: int = F(20, "... and fewer than this many Gaussians are merged into a neighbour.")
+    seed: int = F(0, "Seed of the random mask codes.")
+
+
+@dataclass(frozen=True)
+class LiftConfig:
+    """Language lifting with ROFA (paper §3.2, ALGORITHMS.md §4)."""
+
+    method: str = F("rofa", "'rofa' (outlier-aware) or 'mean' (THGS baseline: normalised sum).")
+    tau_lang: float = F(3.0, "ROFA z-score threshold: keep views with s_i > mean − tau_lang·std.")
+    visible_weight: float = F(1e-4, "A Gaussian is visible in a view when its max weight there is > this.")
+    ratio_min: float = F(0.3, "Cluster × mask ratios below this are set to 0.")
+
+
+@dataclass(frozen=True)
+class EncoderConfig:
+    """Text encoders for queries, class names and predicates."""
+
+    text: str = F("minilm", "Text encoder: 'minilm' (offline default, shipped in a package) or a local model path.")
+    predicate: str = F("minilm", "Predicate encoder: 'minilm' or a local jina-embeddings-v3 path.")
+
+
+@dataclass(frozen=True)
+class GraphConfig:
+    """Open-vocabulary scene graph (paper §3.3, ALGORITHMS.md §5)."""
+
+    source: str = F("gnn", "'gnn' (pretrained ONNX graph transformer) or 'llm' (Set-of-Mark lifting).")
+    model: str = F("", "ONNX model path; empty = the model shipped with the package.")
+    candidate_gap: float = F(5.0, "Candidate edges join clusters whose OBB gap is < this.")
+    sor_neighbors: int = F(20, "Statistical outlier removal before box fitting: neighbours.")
+    sor_std: float = F(2.0, "Statistical outlier removal: standard-deviation ratio.")
+    intra_level: int = F(2, "Level whose clusters form the intra-object graphs (parts of one object).")
+    top_k: int = F(3, "Predicates stored per edge.")
+
+
+@dataclass(frozen=True)
+class LLMConfig:
+    """Set-of-Mark relation lifting with an OpenAI-compatible endpoint. The API key comes from the
+    environment (RELAGS_LLM_API_KEY) or the settings file, never from this config."""
+
+    base_url: str = F("", "Base URL of the chat-completions API (RELAGS_LLM_BASE_URL when empty).")
+    model: str = F("gpt-4o", "Model name sent to the API.")
+    k_p: int = F(3, "Most frequent predicates kept per edge.")
+    min_mask_fraction: float = F(0.0025, "Cluster masks under this fraction of the image are not marked.")
+    timeout_s: float = F(60.0, "Per-request timeout in seconds.")
+    retries: int = F(4, "Retries on 429 and 5xx, with exponential backoff.")
+
+
+@dataclass(frozen=True)
+class QueryConfig:
+    """Multi-hierarchy tree search and triplet queries (paper §3.4, ALGORITHMS.md §6)."""
+
+    relevancy: str = F("cosine", "'cosine' or 'lerf' (canonical-negative relevancy for CLIP-like encoders).")
+    top_roots: int = F(10, "Root candidates taken at the top level.")
+    min_root_size: int = F(50, "Roots of <= this many Gaussians are dropped.")
+    keep_roots: int = F(5, "Best roots kept after the size filter.")
+    min_child_fraction: float = F(0.01, "Children under this fraction of the parent's size are ignored.")
+    triplet_top: int = F(10, "Subject/object candidates per triplet query.")
+    triplet_min_size: int = F(300, "Triplet candidates of <= this many Gaussians are dropped.")
+    subject_min: float = F(0.55, "Minimum subject similarity for a triplet pair.")
+    object_min: float = F(0.55, "Minimum object similarity for a triplet pair.")
+    relation_min: float = F(0.4, "Minimum predicate–edge similarity for a triplet pair.")
+    subject_margin: float = F(0.02, "Return up to 3 subjects within this of the best.")
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Everything a scene run needs. ``relags --set stage.field=value`` overrides one field."""
+
+    render: RenderConfig = field(default_factory=RenderConfig)
+    prune: PruneConfig = field(default_factory=PruneConfig)
+    hierarchy: HierarchyConfig = field(default_factory=HierarchyConfig)
+    lift: LiftConfig = field(default_factory=LiftConfig)
+    encoder: EncoderConfig = field(default_factory=EncoderConfig)
+    graph: GraphConfig = field(default_factory=GraphConfig)
+    llm: LLMConfig = field(default_factory=LLMConfig)
+    query: QueryConfig = field(default_factory=QueryConfig)
+
+
+def to_dict(cfg: Any) -> dict[str, Any]:
+    """Plain nested dict (tuples become lists) of a config dataclass."""
+    return json.loads(json.dumps(dataclasses.asdict(cfg)))
+
+
+def config_hash(cfg: Any) -> str:
+    """Stable 16-hex-digit hash of a config's values (sorted keys, canonical JSON).
+
+    >>> config_hash(PruneConfig()) == config_hash(PruneConfig(tau_contrib=5e-4))
+    True
+    """
+    text = json.dumps(to_dict(cfg), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _coerce(value: Any, tp: Any, where: str) -> Any:
+    origin = typing.get_origin(tp)
+    try:
+        if tp is bool:
+            if isinstance(value, bool):
+                return value
+            raise TypeError
+        if tp in (int, float, str):
+            if tp is int and isinstance(value, float) and not value.is_integer():
+                raise TypeError
+            if tp is str and not isinstance(value, str):
+                raise TypeError
+            return tp(value)
+        if origin is tuple:
+            args = typing.get_args(tp)
+            vals = list(value)
+            if len(vals) != len(args):
+                raise TypeError
+            return tuple(_coerce(v, a, where) for v, a in zip(vals, args))
+    except (TypeError, ValueError):
+        raise ConfigError(None, f"{where}: expected {getattr(tp, '__name__', tp)}, got {value!r}") from None
+    return value
+
+
+def from_dict(cls: type, data: dict[str, Any] | None, where: str = "config") -> Any:
+    """Build a config dataclass from a (partial) nested dict; unknown keys are a ConfigError."""
+    data = dict(data or {})
+    hints = typing.get_type_hints(cls)
+    known = {f.name for f in fields(cls)}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise ConfigError(None, f"{where}: unknown key {unknown[0]!r} (known: {', '.join(sorted(known))})")
+    kwargs = {}
+    for name, value in data.items():
+        tp = hints[name]
+        if is_dataclass(tp):
+            if not isinstance(value, dict):
+                raise ConfigError(None, f"{where}.{name}: expected a mapping, got {value!r}")
+            kwargs[name] = from_dict(tp, value, f"{where}.{name}")
+        else:
+            kwargs[name] = _coerce(value, tp, f"{where}.{name}")
+    return cls(**kwargs)
+
+
+def load_config(path: str | Path | None = None, overrides: Iterable[str] = ()) -> RunConfig:
+    """Resolve a run config: defaults, then a YAML file, then ``stage.field=value`` overrides."""
+    data: dict[str, Any] = {}
+    if path is not None:
+        p = Path(path)
+        try:
+            loaded = yaml.safe_load(p.read_text())
+        except OSError as e:
+            raise ConfigError(p, f"cannot read config: {e.strerror}") from None
+        except yaml.YAMLError as e:
+            raise ConfigError(p, f"not valid YAML: {str(e).splitlines()[0]}") from None
+        if loaded is not None and not isinstance(loaded, dict):
+            raise ConfigError(p, "config must be a mapping of stage names to fields")
+        data = loaded or {}
+    for item in overrides:
+        key, sep, raw = item.partition("=")
+        parts = key.strip().split(".")
+        if not sep or len(parts) != 2 or not all(parts):
+            raise ConfigError(None, f"--set {item!r}: expected stage.field=value")
+        data.setdefault(parts[0], {})
+        if not isinstance(data[parts[0]], dict):
+            raise ConfigError(None, f"--set {item!r}: {parts[0]!r} is not a stage")
+        data[parts[0]][parts[1]] = yaml.safe_load(raw) if raw.strip() else ""
+    return from_dict(RunConfig, data)
+
+
+def save_config(cfg: Any, path: str | Path) -> None:
+    """Write a config as YAML (atomically)."""
+    p = Path(path)
+    tmp = p.with_name(p.name + ".tmp")
+    tmp.write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))
+    tmp.replace(p)
+
+
+def field_help(cls: type) -> dict[str, str]:
+    """``{field: help}`` of one stage config (for CLI help and docs)."""
+    return {f.name: f.metadata.get("help", "") for f in fields(cls)}
+
+
+def with_overrides(cfg: Any, **changes: Any) -> Any:
+    """``dataclasses.replace`` re-exported for readability at call sites."""
+    return replace(cfg, **changes)

@@ -1,0 +1,39 @@
+"""The error family for bad input.
+
+Every problem with a user's file raises an :class:`InputError` (or a subclass) whose message is one
+line naming the file and the problem. The CLI prints that line to stderr and exits with code 2;
+a batch records it as the scene's failure reason.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+class InputError(Exception):
+    """Bad input: one line naming the file and the problem."""
+
+    def __init__(self, path: str | Path | None, problem: str):
+        self.path = None if path is None else str(path)
+        self.problem = " ".join(str(problem).split())  # always one line
+        super().__init__(self.problem if self.path is None else f"{self.path}: {self.problem}")
+
+
+class PlyError(InputError):
+    """A malformed or unsupported Gaussian PLY file."""
+
+
+class CameraError(InputError):
+    """A malformed camera file (cameras.json, COLMAP sparse model, transforms.json)."""
+
+
+class FeatureError(InputError):
+    """Malformed per-view language features (LangSplat ``_s.npy`` / ``_f.npy``)."""
+
+
+class DatasetError(InputError):
+    """A dataset root or manifest that is missing files or malformed."""
+
+
+class ConfigError(InputError):
+    """An unknown key or a bad value in a configuration file or ``--set`` override."""
