@@ -1,0 +1,97 @@
+"""Helpers of :mod:`relags.query`: relevancy, the tree descent and the largest-drop cut."""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+CANONICAL_NEGATIVES = ("object", "things", "stuff", "texture")
+"""LERF's canonical negative phrases."""
+
+
+def _unit(x: np.ndarray) -> np.ndarray:
+    x = np.asarray(x, np.float32)
+    return x / np.maximum(np.linalg.norm(x, axis=-1, keepdims=True), 1e-12)
+
+
+def cosine(features: np.ndarray, text: np.ndarray) -> np.ndarray:
+    """(M,) cosine of each feature row with the text embedding (zero rows score 0)."""
+    return (_unit(features) @ _unit(text)).astype(np.float64)
+
+
+def lerf_relevancy(features: np.ndarray, text: np.ndarray, negatives: np.ndarray) -> np.ndarray:
+    """LERF relevancy: min over negatives n of softmax(10·[s_q, s_n])[0].
+
+    Args:
+        features: (M, D) cluster features.
+        text: (D,) query embedding.
+        negatives: (K, D) canonical negative embeddings.
+
+    Returns:
+        (M,) relevancy in (0, 1); 0.5 means "as close to the query as to some negative".
+    """
+    f = _unit(features).astype(np.float64)
+    s_q = f @ _unit(text).astype(np.float64)  # [M]
+    s_n = f @ _unit(negatives).astype(np.float64).T  # [M, K]
+    # softmax(10·[s_q, s_n])[0] = 1 / (1 + exp(10·(s_n − s_q)))
+    return (1.0 / (1.0 + np.exp(10.0 * (s_n - s_q[:, None])))).min(axis=1)
+
+
+def children_index(parents: Sequence[np.ndarray]) -> list[list[np.ndarray]]:
+    """``kids[l][c]``: the level-l clusters (0-based level index) whose parent is cluster c of level l+1."""
+    out = []
+    for par in parents:
+        par = np.asarray(par, np.int64)
+        m_up = int(par.max()) + 1 if par.size else 0
+        order = np.argsort(par, kind="stable")
+        bounds = np.searchsorted(par[order], np.arange(m_up + 1))
+        out.append([order[bounds[c] : bounds[c + 1]] for c in range(m_up)])
+    return out
+
+
+def descend(
+    level: int,
+    cluster: int,
+    scores: Sequence[np.ndarray],
+    sizes: Sequence[np.ndarray],
+    kids: list[list[np.ndarray]],
+    min_child_fraction: float,
+) -> list[tuple[int, int]]:
+    """Alg. 1 step 4 for one root, iteratively: (0-based level, id) of the clusters it ends at.
+
+    A cluster is replaced by its children that score strictly higher than it (children under
+    ``min_child_fraction`` of its size ignored), repeated down to level 0.
+    """
+    out, stack = [], [(level, cluster)]
+    while stack:
+        lv, c = stack.pop()
+        if lv == 0:
+            out.append((lv, c))
+            continue
+        ch = kids[lv - 1][c] if c < len(kids[lv - 1]) else np.zeros(0, np.int64)
+        ch = ch[sizes[lv - 1][ch] >= min_child_fraction * sizes[lv][c]]
+        better = ch[scores[lv - 1][ch] > scores[lv][c]]
+        if better.size == 0:
+            out.append((lv, c))
+        else:
+            stack.extend((lv - 1, int(k)) for k in better[::-1])
+    return out
+
+
+def largest_drop_cut(sorted_scores: np.ndarray) -> int:
+    """How many of the descending scores to keep: those before the largest consecutive drop.
+
+    With one score, 1; with none, 0. On equal largest drops the FIRST one cuts (fewest kept).
+    When all scores are equal (largest drop 0) every one is kept.
+
+    >>> largest_drop_cut(np.array([0.9, 0.88, 0.5, 0.45]))
+    2
+    """
+    n = sorted_scores.shape[0]
+    if n <= 1:
+        return n
+    drops = sorted_scores[:-1] - sorted_scores[1:]
+    if not np.any(drops > 0):
+        return n
+    return int(np.argmax(drops)) + 1

@@ -1,0 +1,395 @@
+"""The artifact store: Parquet schemas, atomic writes, manifests and hashes.
+
+Every per-scene output is a Parquet file whose schema is fixed here (documented in
+``docs/artifacts.md``) and whose file metadata (key ``relags``) carries the run's config hash, the
+input hashes and, per stage that wrote or updated the file, that stage's cache key. Writes are
+atomic: a temporary file in the same folder, flushed and fsynced, then renamed over the target, so
+a killed run never leaves a half-written artifact. ``manifest.json`` beside the files records the
+config, hashes, package versions, status and per-stage timings.
+
+Files: ``gaussians.parquet`` (one row per INPUT Gaussian), ``clusters.parquet`` (one row per
+cluster and level), ``edges.parquet`` (one row per scene-graph edge), ``metrics.parquet`` (one row
+per metric value) and ``timings.parquet`` (one row per stage); per run ``failures.parquet``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import platform
+import tempfile
+import uuid
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from importlib import metadata as importlib_metadata
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from relags.errors import InputError
+
+META_KEY = b"relags"
+MANIFEST = "manifest.json"
+MANIFEST_VERSION = 1
+
+
+class ArtifactError(InputError):
+    """A missing, unreadable or schema-violating artifact file."""
+
+
+def _vec(n: int | None) -> pa.DataType:
+    """fixed_size_list<float32>[n], or a variable list when n is None (n decided by the data)."""
+    return pa.list_(pa.float32()) if n is None else pa.list_(pa.float32(), n)
+
+
+@dataclass(frozen=True)
+class Column:
+    """One documented column of an artifact.
+
+    Attributes:
+        name: column name.
+        type: Arrow type; a ``fixed_size_list`` whose size is ``None`` here takes its size from the
+            data (feature and embedding dimensions depend on the encoder).
+        doc: one-line meaning (rendered into docs/artifacts.md).
+        required: whether every file must have it (optional columns may be absent, never renamed).
+    """
+
+    name: str
+    type: pa.DataType
+    doc: str
+    required: bool = True
+    vector: bool = False  # a float32 vector column of data-dependent fixed size
+
+
+def _c(name: str, type_: pa.DataType, doc: str, required: bool = True) -> Column:
+    return Column(name, type_, doc, required)
+
+
+def _v(name: str, doc: str, size: int | None = None, required: bool = True) -> Column:
+    return Column(name, _vec(size), doc, required, vector=size is None)
+
+
+LEVELS = 3
+
+SCHEMAS: dict[str, tuple[Column, ...]] = {
+    "gaussians": (
+        _c("gaussian_id", pa.int64(), "index of the Gaussian in the input PLY (0..N-1, every input row present)"),
+        _c("kept", pa.bool_(), "kept by Maximum Weight Pruning (all true when pruning is off)"),
+        _c("max_weight", pa.float32(), "max over views and pixels of the blending weight w = alpha * T"),
+        *(
+            _c(f"level_{i}", pa.int32(), f"cluster id at hierarchy level {i} (-1 for pruned Gaussians)", required=False)
+            for i in range(1, LEVELS + 1)
+        ),
+    ),
+    "clusters": (
+        _c("level", pa.int32(), "hierarchy level 1..L (1 = finest: parts of parts, L = objects)"),
+        _c("cluster_id", pa.int32(), "cluster id within its level, 0..M_l-1"),
+        _c("parent_id", pa.int32(), "cluster id at level + 1 that contains this one (-1 at the top level)"),
+        _c("n_gaussians", pa.int64(), "member Gaussians"),
+        _v("centroid", "mean of the member centres (world units)", 3),
+        _v("feature", "language feature: unit row, zeros when the cluster was never seen (D floats)"),
+        _c("n_views", pa.int32(), "views that contributed a feature before ROFA"),
+        _c("n_views_kept", pa.int32(), "views kept by ROFA (= n_views for the mean baseline)"),
+        _v("obb_center", "oriented bounding box centre (after outlier removal)", 3, required=False),
+        _v("obb_axes", "box axes: the 3x3 rotation R, row-major, columns = axes", 9, required=False),
+        _v("obb_half_extents", "box HALF side lengths along the axes", 3, required=False),
+    ),
+    "edges": (
+        _c("level", pa.int32(), "level of src and dst (top level = inter-object, lower = intra-object)"),
+        _c("src", pa.int32(), "source cluster id at that level"),
+        _c("dst", pa.int32(), "target cluster id at that level"),
+        _v("geometry", "19-d edge descriptor (ALGORITHMS.md section 5)", 19),
+        _v("embedding", "unit relation embedding compared by cosine with predicate texts (Dr floats)"),
+        _c("predicates", pa.list_(pa.string()), "top-k predicate names, best first"),
+        _c("scores", pa.list_(pa.float32()), "their cosine scores, same order"),
+        _c("source", pa.string(), "'gnn' or 'llm'"),
+    ),
+    "metrics": (
+        _c("dataset", pa.string(), "dataset name"),
+        _c("scene", pa.string(), "scene name"),
+        _c("task", pa.string(), "benchmark task, e.g. '3dssg', 'scannet_19', 'lerf_object', 'scannetpp'"),
+        _c("metric", pa.string(), "metric name, e.g. 'object_recall', 'miou'"),
+        _c("k", pa.float64(), "K of R@K or p of Recall@p% (NaN when the metric has none)"),
+        _c("value", pa.float64(), "metric value (fractions in [0, 1]; NaN when undefined for the scene)"),
+        _c("variant", pa.string(), "benchmark variant name ('default' outside ablations)"),
+        _c("config_hash", pa.string(), "config_hash of the run config that produced it"),
+    ),
+    "timings": (
+        _c("stage", pa.string(), "stage name"),
+        _c("seconds", pa.float64(), "wall time of the stage when it last ran"),
+        _c("peak_rss_mb", pa.float64(), "peak resident memory of the process during the stage, MiB"),
+        _c("n_gaussians", pa.int64(), "input Gaussians"),
+        _c("n_views", pa.int32(), "input views"),
+    ),
+    "failures": (
+        _c("run_id", pa.string(), "benchmark run id"),
+        _c("dataset", pa.string(), "dataset name"),
+        _c("scene", pa.string(), "scene name"),
+        _c("variant", pa.string(), "variant name"),
+        _c("stage", pa.string(), "stage that failed ('load' for unreadable inputs)"),
+        _c("error", pa.string(), "exception class name"),
+        _c("reason", pa.string(), "one-line reason"),
+    ),
+}
+"""Artifact name -> its columns, in file order."""
+
+
+def artifact_path(folder: str | Path, name: str) -> Path:
+    """``folder/<name>.parquet``."""
+    return Path(folder) / f"{name}.parquet"
+
+
+def _to_arrow_column(values: pd.Series, col: Column, name: str) -> pa.Array:
+    t = col.type
+    if pa.types.is_list(t) or pa.types.is_fixed_size_list(t):
+        if pa.types.is_string(t.value_type):
+            return pa.array([list(map(str, v)) for v in values], type=t)
+        rows = [np.asarray(v, np.float32).ravel() for v in values]
+        if pa.types.is_fixed_size_list(t):
+            size = t.list_size
+        else:
+            size = rows[0].size if rows else 0
+            if not col.vector:
+                return pa.array([r.tolist() for r in rows], type=pa.list_(t.value_type))
+        if any(r.size != size for r in rows):
+            raise ArtifactError(None, f"{name}.{col.name}: expected vectors of {size} floats")
+        flat = np.concatenate(rows) if rows else np.zeros(0, np.float32)
+        return pa.FixedSizeListArray.from_arrays(pa.array(flat, pa.float32()), size)
+    arr = values.to_numpy() if t != pa.string() else values.astype(str).to_numpy(dtype=object)
+    return pa.array(arr, type=t)
+
+
+def to_table(name: str, df: pd.DataFrame) -> pa.Table:
+    """Convert a frame to the artifact's Arrow table (column order and types as in ``SCHEMAS``).
+
+    Raises:
+        ArtifactError: a required column is missing or an unknown column is present.
+    """
+    cols = SCHEMAS[name]
+    known = {c.name for c in cols}
+    missing = [c.name for c in cols if c.required and c.name not in df.columns]
+    extra = [c for c in df.columns if c not in known]
+    if missing or extra:
+        what = f"missing {missing}" if missing else f"unknown columns {extra}"
+        raise ArtifactError(None, f"{name}.parquet: {what}")
+    arrays, fields = [], []
+    for c in cols:
+        if c.name in df.columns:
+            a = _to_arrow_column(df[c.name], c, name)
+            arrays.append(a)
+            fields.append(pa.field(c.name, a.type))
+    return pa.Table.from_arrays(arrays, schema=pa.schema(fields))
+
+
+def write_artifact(
+    folder: str | Path,
+    name: str,
+    df: pd.DataFrame,
+    meta: Mapping[str, Any] | None = None,
+) -> Path:
+    """Write ``df`` as ``folder/<name>.parquet`` atomically with ``meta`` in the file metadata.
+
+    Args:
+        folder: destination folder (created if needed).
+        name: artifact name, a key of ``SCHEMAS``.
+        df: the rows; vector columns hold one array per row.
+        meta: JSON-serialisable provenance (config hash, input hashes, stage keys) stored under
+            the ``relags`` metadata key. Keep it deterministic: the same inputs give the same bytes.
+
+    Returns:
+        The written path.
+    """
+    table = to_table(name, df)
+    info = {"artifact": name, **(dict(meta) if meta else {})}
+    table = table.replace_schema_metadata({META_KEY: json.dumps(info, sort_keys=True).encode()})
+    path = artifact_path(folder, name)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
+    try:
+        with open(tmp, "wb") as fh:
+            pq.write_table(table, fh, compression="zstd")
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+def read_meta(path: str | Path) -> dict[str, Any] | None:
+    """The ``relags`` metadata of an artifact file, or None when it is absent or unreadable."""
+    try:
+        md = pq.read_schema(path).metadata or {}
+    except (OSError, pa.ArrowInvalid):
+        return None
+    raw = md.get(META_KEY)
+    return None if raw is None else json.loads(raw)
+
+
+def _from_arrow(table: pa.Table) -> pd.DataFrame:
+    out = {}
+    for name in table.column_names:
+        col = table.column(name).combine_chunks()
+        t = col.type
+        if pa.types.is_fixed_size_list(t):
+            flat = col.values.to_numpy(zero_copy_only=False).reshape(len(col), t.list_size)
+            out[name] = list(flat)
+        elif pa.types.is_list(t) and not pa.types.is_string(t.value_type):
+            out[name] = [np.asarray(v, np.float32) for v in col.to_pylist()]
+        else:
+            out[name] = col.to_pandas() if not pa.types.is_list(t) else col.to_pylist()
+    return pd.DataFrame(out)
+
+
+def read_artifact(folder: str | Path, name: str, validate: bool = True) -> pd.DataFrame:
+    """Read ``folder/<name>.parquet``; vector columns come back as one float32 array per row.
+
+    Raises:
+        ArtifactError: the file is missing, unreadable or lacks a required column.
+    """
+    path = artifact_path(folder, name)
+    try:
+        table = pq.read_table(path)
+    except FileNotFoundError:
+        raise ArtifactError(path, "artifact not found") from None
+    except (OSError, pa.ArrowInvalid) as e:
+        raise ArtifactError(path, f"unreadable Parquet: {e}") from None
+    if validate:
+        check_schema(name, table.schema, path)
+    return _from_arrow(table)
+
+
+def check_schema(name: str, schema: pa.Schema, path: str | Path | None = None) -> None:
+    """Raise ArtifactError unless ``schema`` has the documented columns with their types."""
+    where = path if path is not None else f"{name}.parquet"
+    names = set(schema.names)
+    for c in SCHEMAS[name]:
+        if c.name not in names:
+            if c.required:
+                raise ArtifactError(where, f"missing column {c.name!r}")
+            continue
+        t = schema.field(c.name).type
+        ok = t == c.type or (c.vector and pa.types.is_fixed_size_list(t) and t.value_type == pa.float32())
+        if not ok:
+            raise ArtifactError(where, f"column {c.name!r} has type {t}, expected {c.type}")
+    extra = sorted(names - {c.name for c in SCHEMAS[name]})
+    if extra:
+        raise ArtifactError(where, f"unknown columns {extra}")
+
+
+# --------------------------------------------------------------------------- hashes
+
+
+def hash_bytes(data: bytes) -> str:
+    """16 hex digits of SHA-256.
+
+    >>> hash_bytes(b"")
+    'e3b0c44298fc1c14'
+    """
+    return hashlib.sha256(data).hexdigest()[:16]
+
+
+def hash_json(obj: Any) -> str:
+    """Hash of canonical JSON (sorted keys, no spaces)."""
+    return hash_bytes(json.dumps(obj, sort_keys=True, separators=(",", ":"), default=str).encode())
+
+
+def hash_file(path: str | Path, memo: dict[str, list] | None = None) -> str:
+    """Content hash of a file (streamed SHA-256, 16 hex digits).
+
+    Args:
+        path: the file.
+        memo: optional ``{path: [size, mtime_ns, hash]}``; an entry whose size and mtime match is
+            reused instead of reading the file again, and new results are added to it.
+    """
+    p = Path(path)
+    st = p.stat()
+    key = str(p.resolve())
+    if memo is not None and key in memo and memo[key][:2] == [st.st_size, st.st_mtime_ns]:
+        return memo[key][2]
+    h = hashlib.sha256()
+    with open(p, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 22), b""):
+            h.update(block)
+    digest = h.hexdigest()[:16]
+    if memo is not None:
+        memo[key] = [st.st_size, st.st_mtime_ns, digest]
+    return digest
+
+
+def hash_path(path: str | Path, memo: dict[str, list] | None = None) -> str:
+    """Content hash of a file, or of a folder (sorted relative names and file hashes, recursively)."""
+    p = Path(path)
+    if p.is_file():
+        return hash_file(p, memo)
+    if not p.is_dir():
+        raise InputError(p, "input not found")
+    files = sorted(f for f in p.rglob("*") if f.is_file())
+    return hash_json([[f.relative_to(p).as_posix(), hash_file(f, memo)] for f in files])
+
+
+def stage_key(stage: str, config: Mapping[str, Any], upstream: Iterable[str]) -> str:
+    """Cache key of one stage run: its name, the config sections it reads and its upstream keys."""
+    return hash_json({"stage": stage, "config": dict(config), "upstream": list(upstream)})
+
+
+# --------------------------------------------------------------------------- manifests
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of Python and the packages whose behaviour the outputs depend on."""
+    out = {"python": platform.python_version()}
+    for name in ("relags", "numpy", "pandas", "pyarrow", "numba", "scipy", "onnxruntime", "pycut-pursuit"):
+        try:
+            out[name] = importlib_metadata.version(name)
+        except importlib_metadata.PackageNotFoundError:
+            continue
+    return out
+
+
+def read_manifest(folder: str | Path) -> dict[str, Any] | None:
+    """``folder/manifest.json`` as a dict, or None when absent (a corrupt file is treated as absent)."""
+    p = Path(folder) / MANIFEST
+    try:
+        data = json.loads(p.read_text())
+    except FileNotFoundError:
+        return None
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) and data.get("manifest_version") == MANIFEST_VERSION else None
+
+
+def write_json_atomic(path: str | Path, obj: Any) -> Path:
+    """Write ``obj`` as indented JSON atomically."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
+    try:
+        with os.fdopen(fd, "w") as fh:
+            json.dump(obj, fh, indent=2, sort_keys=False, default=str)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, p)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return p
+
+
+def write_manifest(folder: str | Path, manifest: Mapping[str, Any]) -> Path:
+    """Write ``folder/manifest.json`` atomically, stamping ``manifest_version`` and ``updated_at``."""
+    data = {"manifest_version": MANIFEST_VERSION, **dict(manifest)}
+    data["updated_at"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    return write_json_atomic(Path(folder) / MANIFEST, data)
+
+
+def artifact_has_stage(folder: str | Path, name: str, stage: str, key: str) -> bool:
+    """Whether ``folder/<name>.parquet`` exists and records ``stage`` with cache key ``key``."""
+    meta = read_meta(artifact_path(folder, name))
+    return bool(meta) and meta.get("stages", {}).get(stage) == key

@@ -1,0 +1,108 @@
+"""GT object ↔ predicted cluster matching by 3D box IoU over all hierarchy levels (ALGORITHMS.md §7).
+
+Each GT object is matched to the cluster, at ANY level, whose oriented bounding box has the
+highest IoU with the GT object's box (the paper's 3DSSG protocol). Several GT objects may match
+the same cluster. A GT object whose best IoU is 0 (or below ``min_iou``) is unmatched: its score
+row becomes NaN and it counts as a miss. Equal IoUs resolve to the first cluster in the order
+given (levels ascending, then cluster id).
+
+The IoU and box fitting are :func:`relags.graph.geometry.obb_iou` and ``fit_obb`` (PCA boxes with
+half-extents); tests may pass any ``iou_fn`` (e.g. an axis-aligned IoU).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Matching:
+    """Best cluster per GT object.
+
+    Attributes:
+        level: (G,) int64 hierarchy level (1 = finest) of the matched cluster, −1 when unmatched.
+        cluster: (G,) int64 cluster id at that level, −1 when unmatched.
+        iou: (G,) float64 the best IoU (0 when unmatched).
+    """
+
+    level: np.ndarray
+    cluster: np.ndarray
+    iou: np.ndarray
+
+    @property
+    def matched(self) -> np.ndarray:
+        """(G,) bool: the GT object has a cluster."""
+        return self.cluster >= 0
+
+
+def _default_iou() -> Callable:
+    from relags.graph.geometry import obb_iou
+
+    return obb_iou
+
+
+def match_gt_to_clusters(
+    gt_boxes: Sequence,
+    cluster_boxes: Sequence,
+    cluster_level: np.ndarray,
+    cluster_id: np.ndarray,
+    iou_fn: Callable | None = None,
+    min_iou: float = 0.0,
+) -> Matching:
+    """Match every GT box to the cluster box of highest IoU.
+
+    Args:
+        gt_boxes: G boxes (``OBB`` from ``fit_obb`` or whatever ``iou_fn`` accepts).
+        cluster_boxes: K boxes of the clusters of all levels, flattened.
+        cluster_level: (K,) level of each cluster box.
+        cluster_id: (K,) cluster id within its level.
+        iou_fn: ``iou_fn(a, b) -> float``; default :func:`relags.graph.geometry.obb_iou`.
+        min_iou: matches with IoU <= this are dropped (0: any overlap matches).
+
+    Returns:
+        :class:`Matching`.
+    """
+    iou_fn = iou_fn or _default_iou()
+    lv = np.asarray(cluster_level, np.int64)
+    cid = np.asarray(cluster_id, np.int64)
+    if lv.shape != (len(cluster_boxes),) or cid.shape != lv.shape:
+        raise ValueError(f"expected cluster_level and cluster_id ({len(cluster_boxes)},), got {lv.shape}, {cid.shape}")
+    g = len(gt_boxes)
+    level = np.full(g, -1, np.int64)
+    cluster = np.full(g, -1, np.int64)
+    best = np.zeros(g, np.float64)
+    for i, gb in enumerate(gt_boxes):
+        if not cluster_boxes:
+            break
+        ious = np.array([float(iou_fn(gb, cb)) for cb in cluster_boxes])
+        j = int(np.argmax(ious))  # first maximum
+        if ious[j] > min_iou:
+            level[i], cluster[i], best[i] = lv[j], cid[j], ious[j]
+    return Matching(level, cluster, best)
+
+
+def cluster_point_sets(labels: np.ndarray, points: np.ndarray) -> list[tuple[int, int, np.ndarray]]:
+    """The member points of every cluster of every level.
+
+    Args:
+        labels: (L, N) int cluster id per Gaussian and level (−1 = pruned).
+        points: (N, 3) Gaussian centres.
+
+    Returns:
+        ``[(level (1-based), cluster_id, (n_c, 3) points), ...]`` ordered by level then id.
+    """
+    out = []
+    for li in range(labels.shape[0]):
+        lab = labels[li]
+        valid = lab >= 0
+        order = np.argsort(lab[valid], kind="stable")
+        lab_sorted = lab[valid][order]
+        pts_sorted = points[valid][order]
+        ids, starts = np.unique(lab_sorted, return_index=True)
+        bounds = np.append(starts, lab_sorted.size)
+        for k, c in enumerate(ids):
+            out.append((li + 1, int(c), pts_sorted[bounds[k] : bounds[k + 1]]))
+    return out

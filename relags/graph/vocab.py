@@ -1,0 +1,72 @@
+"""The 3DSSG predicate vocabulary and its cached text embeddings.
+
+The 27 predicates in 3DSSG's ``relationships.txt`` order (index 0 = ``none``), a published fact.
+Their embeddings are computed once per encoder and cached in-process and on disk as a small
+``.npy`` under ``$RELAGS_CACHE`` (default ``~/.cache/relags``), keyed by the encoder name and a hash
+of the vocabulary.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import re
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+logger = logging.getLogger(__name__)
+
+PREDICATES_3DSSG: tuple[str, ...] = (
+    "none", "supported by", "left", "right", "front", "behind", "close by", "inside", "bigger than",
+    "smaller than", "higher than", "lower than", "same symmetry as", "same as", "attached to",
+    "standing on", "lying on", "hanging on", "connected to", "leaning against", "part of",
+    "belonging to", "build in", "standing in", "cover", "lying in", "hanging in",
+)
+
+_MEMO: dict[tuple[str, str], np.ndarray] = {}
+
+
+def cache_dir() -> Path:
+    """``$RELAGS_CACHE`` or ``~/.cache/relags``."""
+    return Path(os.environ.get("RELAGS_CACHE") or Path.home() / ".cache" / "relags")
+
+
+def _key(encoder_name: str, names: Sequence[str]) -> tuple[str, str]:
+    digest = hashlib.sha256("\n".join(names).encode()).hexdigest()[:12]
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", encoder_name), digest
+
+
+def predicate_embeddings(encoder, names: Sequence[str] = PREDICATES_3DSSG) -> np.ndarray:
+    """(len(names), encoder.dim) float32 unit embeddings of the predicate texts, cached.
+
+    Args:
+        encoder: a :class:`relags.encoders.TextEncoder`.
+        names: the predicate texts (default: the 27 3DSSG predicates).
+    """
+    names = tuple(str(n) for n in names)
+    key = _key(encoder.name, names)
+    if key in _MEMO:
+        return _MEMO[key]
+    path = cache_dir() / f"predicates-{key[0]}-{key[1]}.npy"
+    emb = None
+    if path.is_file():
+        try:
+            loaded = np.load(path)
+            if loaded.shape == (len(names), encoder.dim):
+                emb = loaded.astype(np.float32)
+        except (OSError, ValueError):
+            logger.warning("ignoring unreadable predicate cache %s", path)
+    if emb is None:
+        emb = np.asarray(encoder.encode(list(names)), np.float32)
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_name(path.name + f".{os.getpid()}.tmp.npy")
+            np.save(tmp, emb)
+            tmp.replace(path)
+        except OSError:
+            logger.warning("cannot write predicate cache %s", path)
+    _MEMO[key] = emb
+    return emb

@@ -1,0 +1,153 @@
+"""Superpoints by ℓ0 cut pursuit on the reweighted KNN graph (ALGORITHMS.md §3c)."""
+
+from __future__ import annotations
+
+import logging
+
+import numba
+import numpy as np
+import scipy.sparse as sp
+from jaxtyping import Float, Int
+
+from relags.hierarchy.knn import KnnGraph
+
+log = logging.getLogger(__name__)
+
+
+def edge_weights(graph: KnnGraph, sqdist: Float[np.ndarray, "N k"], scale: float = 0.1):
+    """Undirected cut-pursuit edges of the KNN graph.
+
+    Directed weight w_ij = scale / (1 + d'_ij / mean(d')) over valid entries; the undirected weight
+    is (w_ij + w_ji) / 2 (an edge present in one direction only gets half its weight, as the
+    average of a sparse matrix and its transpose gives); self-loops are dropped.
+
+    Args:
+        graph: (N, k) KNN graph.
+        sqdist: (N, k) reweighted squared distances d'.
+        scale: the edge weight scale.
+
+    Returns:
+        (E, 2) int64 edges with i < j, (E,) float64 weights, (E,) float64 mean squared distance
+        of each undirected edge (used to fit weights to distances).
+    """
+    n = graph.index.shape[0]
+    ok = graph.valid
+    i, c = np.nonzero(ok)
+    j = graph.index[i, c].astype(np.int64)
+    d = sqdist[i, c].astype(np.float64)
+    md = d.mean() if d.size else 1.0
+    w = scale / (1.0 + d / md) if md > 0 else np.full(d.shape, scale)
+    keep = i != j
+    i, j, w, d = i[keep], j[keep], w[keep], d[keep]
+    W = sp.coo_matrix((w, (i, j)), shape=(n, n)).tocsr()
+    D = sp.coo_matrix((d, (i, j)), shape=(n, n)).tocsr()
+    W = sp.triu((W + W.T) * 0.5, k=1).tocoo()
+    D = sp.triu((D + D.T) * 0.5, k=1).tocsr()
+    dd = np.asarray(D[W.row, W.col]).ravel()
+    edges = np.stack([W.row.astype(np.int64), W.col.astype(np.int64)], axis=1)
+    return edges, W.data.astype(np.float64), dd
+
+
+def join_isolated(edges, weights, points: Float[np.ndarray, "N D"], n: int, sqdist_edges):
+    """Join every isolated vertex to its nearest other point.
+
+    The new edge's weight comes from a least-squares line of weight against squared distance over
+    the existing edges, evaluated at the isolated vertex's squared nearest-neighbour distance and
+    clipped to [min, max] of the existing weights.
+
+    Returns:
+        The extended (E', 2) edges and (E',) weights.
+    """
+    deg = np.bincount(edges.ravel(), minlength=n) if edges.size else np.zeros(n, np.int64)
+    iso = np.flatnonzero(deg == 0)
+    if iso.size == 0 or n < 2:
+        return edges, weights
+    from scipy.spatial import cKDTree
+
+    dist, nn = cKDTree(points).query(points[iso], k=2, workers=-1)
+    other = np.where(nn[:, 0] == iso, nn[:, 1], nn[:, 0])
+    d2 = np.where(nn[:, 0] == iso, dist[:, 1], dist[:, 0]) ** 2
+    if weights.size >= 2 and np.ptp(sqdist_edges) > 0:
+        b, a = np.polyfit(sqdist_edges, weights, 1)
+        w_new = np.clip(a + b * d2, weights.min(), weights.max())
+    elif weights.size:
+        w_new = np.full(iso.size, weights.mean())
+    else:
+        w_new = np.full(iso.size, 0.05)
+    new = np.stack([np.minimum(iso, other), np.maximum(iso, other)], axis=1).astype(np.int64)
+    all_e = np.concatenate([edges, new])
+    all_w = np.concatenate([weights, w_new])
+    # Two isolated vertices may pick each other: keep one copy of each edge.
+    _, first = np.unique(all_e[:, 0] * n + all_e[:, 1], return_index=True)
+    first.sort()
+    return all_e[first], all_w[first]
+
+
+def cut_pursuit_features(
+    means: Float[np.ndarray, "N 3"], rgb: Float[np.ndarray, "N 3"], normals: Float[np.ndarray, "N 3"]
+) -> Float[np.ndarray, "N 9"]:
+    """(N, 9) float32 Y = [pos − mean(pos), rgb, normal]."""
+    pos = means.astype(np.float64)
+    return np.concatenate([pos - pos.mean(axis=0), rgb, normals], axis=1).astype(np.float32)
+
+
+def superpoints(
+    Y: Float[np.ndarray, "N 9"],
+    edges: Int[np.ndarray, "E 2"],
+    weights: Float[np.ndarray, "E"],
+    coord_weight: float = 0.1,
+    min_comp: int = 10,
+    iterations: int = 15,
+    dif_tol: float = 1e-2,
+    split_damp: float = 0.7,
+    threads: int = 0,
+) -> Int[np.ndarray, "N"]:
+    """(N,) int32 superpoint ids 0..P−1 from ``cp_d0_dist`` (quadratic loss, one level).
+
+    Args:
+        Y: (N, 9) features; the first three (positions) get ``coord_weight`` on their squared
+            differences, the others 1.
+        edges: (E, 2) undirected edges, each once.
+        weights: (E,) edge weights.
+        coord_weight, min_comp, iterations, dif_tol, split_damp: cut-pursuit settings (§3c).
+        threads: OpenMP threads, 0 = numba's thread count.
+
+    Returns:
+        Superpoint ids numbered by first appearance in vertex order.
+    """
+    from grid_graph import edge_list_to_forward_star
+    from pycut_pursuit.cp_d0_dist import cp_d0_dist
+
+    n, dim = Y.shape
+    if n == 0:
+        return np.zeros(0, np.int32)
+    e = np.ascontiguousarray(edges, dtype=np.uint32).reshape(-1, 2)
+    w = np.asarray(weights, np.float32)
+    if e.shape[0] == 0:  # no graph at all: every vertex alone, then merged by min_comp is impossible
+        return np.arange(n, dtype=np.int32)
+    first_edge, adj, reindex = edge_list_to_forward_star(n, e)
+    w_fs = np.empty_like(w)
+    w_fs[reindex.astype(np.int64)] = w  # edge e of the list is edge reindex[e] of the forward star
+    coor = np.ones(dim, np.float32)
+    coor[:3] = coord_weight
+    nthreads = int(threads) if threads > 0 else numba.get_num_threads()
+    out = cp_d0_dist(
+        dim,
+        np.asfortranarray(Y.T.astype(np.float32)),
+        first_edge.astype(np.uint32),
+        adj.astype(np.uint32),
+        edge_weights=w_fs,
+        coor_weights=coor,
+        cp_dif_tol=dif_tol,
+        cp_it_max=iterations,
+        split_damp_ratio=split_damp,
+        min_comp_weight=float(min_comp),
+        verbose=False,
+        max_num_threads=nthreads,
+    )
+    comp = np.asarray(out[0]).astype(np.int64)
+    _, first, inv = np.unique(comp, return_index=True, return_inverse=True)
+    rank = np.empty(first.size, np.int64)
+    rank[np.argsort(first, kind="stable")] = np.arange(first.size)
+    log.info("cut pursuit: %d vertices -> %d superpoints", n, first.size)
+    return rank[inv].astype(np.int32)

@@ -1,0 +1,24 @@
+"""Readers and writers for the formats real datasets ship in.
+
+- Gaussians: INRIA PLY (3DGS / 2DGS): :func:`read_gaussians`, :func:`write_gaussians`.
+- Cameras: 3DGS ``cameras.json``, COLMAP ``sparse/0`` (text or binary), nerfstudio
+  ``transforms.json``: :func:`read_cameras` (format detected from the path) and the writers.
+- Language features, LangSplat layout: :func:`read_language_features` (lazy per view),
+  :func:`write_language_features`.
+- Plain point clouds / labelled mesh vertices: :func:`read_points_ply`, :func:`write_points_ply`.
+
+Every reader raises a :class:`relags.errors.InputError` subclass with one line naming the file and
+the problem; every writer writes to a temporary file and renames it, so no half-written file is
+ever left behind.
+"""
+
+from relags.io.gaussians import read_gaussians, write_gaussians
+from relags.io.points import PointCloud, read_points_ply, write_points_ply
+
+__all__ = [
+    "read_gaussians",
+    "write_gaussians",
+    "PointCloud",
+    "read_points_ply",
+    "write_points_ply",
+]

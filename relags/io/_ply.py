@@ -1,0 +1,299 @@
+"""A small PLY reader/writer for one element of scalar properties (binary or ASCII).
+
+Only what Gaussian and point-cloud files need: the header is parsed, the size the header claims is
+checked against the file size BEFORE any array is allocated, and the chosen element is read as a
+numpy structured array in one call. Elements before it may hold scalar properties only (their
+byte size must be computable); elements after it (e.g. mesh faces) are ignored.
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from relags.errors import PlyError
+from relags.io._atomic import atomic_write
+
+log = logging.getLogger(__name__)
+
+PLY_TYPES = {
+    "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",
+    "short": "i2", "int16": "i2", "ushort": "u2", "uint16": "u2",
+    "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
+    "float": "f4", "float32": "f4", "double": "f8", "float64": "f8",
+}  # fmt: skip
+"""PLY scalar type name -> numpy dtype code (without byte order)."""
+
+_NUMPY_TO_PLY = {"i1": "char", "u1": "uchar", "i2": "short", "u2": "ushort", "i4": "int", "u4": "uint",
+                 "f4": "float", "f8": "double"}  # fmt: skip
+_MAX_HEADER = 1 << 20
+
+
+@dataclass(frozen=True)
+class PlyElement:
+    """One ``element`` of a PLY header.
+
+    Attributes:
+        name: element name (``vertex``, ``face`` ...).
+        count: number of items the header declares.
+        props: (name, dtype code) for scalar properties, (name, None) for list properties.
+    """
+
+    name: str
+    count: int
+    props: tuple[tuple[str, str | None], ...]
+
+    @property
+    def has_lists(self) -> bool:
+        return any(t is None for _, t in self.props)
+
+    def dtype(self, order: str) -> np.dtype:
+        return np.dtype([(n, order + t) for n, t in self.props])
+
+
+@dataclass(frozen=True)
+class PlyHeader:
+    """A parsed PLY header.
+
+    Attributes:
+        format: ``binary_little_endian``, ``binary_big_endian`` or ``ascii``.
+        elements: the declared elements in file order.
+        comments: the ``comment`` lines' text.
+        header_bytes: byte length of the header including ``end_header\\n``.
+        file_size: size of the whole file in bytes.
+    """
+
+    format: str
+    elements: tuple[PlyElement, ...]
+    comments: tuple[str, ...]
+    header_bytes: int
+    file_size: int
+
+    def element(self, name: str) -> PlyElement | None:
+        return next((e for e in self.elements if e.name == name), None)
+
+
+def _read_header_bytes(path: Path) -> tuple[bytes, int]:
+    try:
+        size = path.stat().st_size
+        with open(path, "rb") as f:
+            head = f.read(min(size, _MAX_HEADER))
+    except FileNotFoundError:
+        raise PlyError(path, "file does not exist") from None
+    except IsADirectoryError:
+        raise PlyError(path, "is a folder, expected a .ply file") from None
+    except OSError as e:
+        raise PlyError(path, f"cannot read: {e.strerror}") from None
+    if not (head.startswith(b"ply\n") or head.startswith(b"ply\r\n")):
+        raise PlyError(path, "not a PLY file (does not start with 'ply')")
+    end = head.find(b"end_header")
+    if end < 0:
+        raise PlyError(path, "PLY header has no end_header line (truncated or malformed)")
+    nl = head.find(b"\n", end)
+    if nl < 0:
+        raise PlyError(path, "PLY header is truncated after end_header")
+    return head[: nl + 1], size
+
+
+def read_header(path: str | Path) -> PlyHeader:
+    """Parse a PLY header.
+
+    Raises:
+        PlyError: the file is missing, not a PLY, or its header is malformed.
+    """
+    path = Path(path)
+    raw, size = _read_header_bytes(path)
+    try:
+        lines = raw.decode("ascii").splitlines()
+    except UnicodeDecodeError:
+        raise PlyError(path, "PLY header is not ASCII text") from None
+    fmt, comments, elements = None, [], []
+    cur: tuple[str, int, list] | None = None
+    for no, line in enumerate(lines[1:], start=2):
+        tok = line.split()
+        if not tok or tok[0] in ("obj_info", "end_header"):
+            continue
+        if tok[0] == "comment":
+            comments.append(line.strip()[len("comment") :].strip())
+        elif tok[0] == "format":
+            if len(tok) != 3 or tok[1] not in ("ascii", "binary_little_endian", "binary_big_endian"):
+                raise PlyError(path, f"PLY header line {no}: unsupported format {' '.join(tok[1:])!r}")
+            fmt = tok[1]
+        elif tok[0] == "element":
+            if len(tok) != 3 or not tok[2].isdigit():
+                raise PlyError(path, f"PLY header line {no}: malformed element line {line.strip()!r}")
+            if cur is not None:
+                elements.append(PlyElement(cur[0], cur[1], tuple(cur[2])))
+            cur = (tok[1], int(tok[2]), [])
+        elif tok[0] == "property":
+            if cur is None:
+                raise PlyError(path, f"PLY header line {no}: property before any element")
+            if len(tok) == 5 and tok[1] == "list":
+                cur[2].append((tok[4], None))
+            elif len(tok) == 3 and tok[1] in PLY_TYPES:
+                cur[2].append((tok[2], PLY_TYPES[tok[1]]))
+            else:
+                raise PlyError(path, f"PLY header line {no}: malformed property line {line.strip()!r}")
+        else:
+            raise PlyError(path, f"PLY header line {no}: unknown keyword {tok[0]!r}")
+    if cur is not None:
+        elements.append(PlyElement(cur[0], cur[1], tuple(cur[2])))
+    if fmt is None:
+        raise PlyError(path, "PLY header has no format line")
+    for e in elements:
+        names = [n for n, _ in e.props]
+        if len(set(names)) != len(names):
+            dup = next(n for n in names if names.count(n) > 1)
+            raise PlyError(path, f"PLY element {e.name!r} declares property {dup!r} twice")
+    return PlyHeader(fmt, tuple(elements), tuple(comments), len(raw), size)
+
+
+def read_element(path: str | Path, name: str = "vertex") -> tuple[np.ndarray, PlyHeader]:
+    """Read one element of a PLY file as a native-endian structured array.
+
+    Args:
+        path: the PLY file.
+        name: the element to read.
+
+    Returns:
+        (count,) structured array with one field per property, and the parsed header.
+
+    Raises:
+        PlyError: missing element, list properties in it, or fewer bytes/lines than declared.
+    """
+    path = Path(path)
+    hdr = read_header(path)
+    idx = next((i for i, e in enumerate(hdr.elements) if e.name == name), None)
+    if idx is None:
+        raise PlyError(path, f"PLY file has no '{name}' element")
+    el = hdr.elements[idx]
+    if el.has_lists:
+        bad = next(n for n, t in el.props if t is None)
+        raise PlyError(path, f"PLY element '{name}' has a list property {bad!r}; only scalar properties are supported")
+    if hdr.format == "ascii":
+        data = _read_ascii(path, hdr, idx)
+    else:
+        data = _read_binary(path, hdr, idx)
+    return data, hdr
+
+
+def _read_binary(path: Path, hdr: PlyHeader, idx: int) -> np.ndarray:
+    order = "<" if hdr.format == "binary_little_endian" else ">"
+    offset = hdr.header_bytes
+    for e in hdr.elements[:idx]:
+        if e.has_lists:
+            raise PlyError(path, f"PLY element {e.name!r} before '{hdr.elements[idx].name}' has list properties; cannot locate the data")
+        offset += e.count * e.dtype(order).itemsize
+    el = hdr.elements[idx]
+    dt = el.dtype(order)
+    need = offset + el.count * dt.itemsize
+    if need > hdr.file_size:  # checked before allocating anything
+        have = max(0, (hdr.file_size - offset) // max(dt.itemsize, 1))
+        raise PlyError(
+            path,
+            f"header declares {el.count} {el.name} items ({need} bytes) but the file has {hdr.file_size} bytes "
+            f"(room for {have}): truncated or corrupt",
+        )
+    if idx == len(hdr.elements) - 1 and need < hdr.file_size:
+        log.warning("%s: %d trailing bytes after the last PLY element are ignored", path, hdr.file_size - need)
+    with open(path, "rb") as f:
+        f.seek(offset)
+        data = np.fromfile(f, dtype=dt, count=el.count)
+    if data.shape[0] != el.count:
+        raise PlyError(path, f"PLY file ended after {data.shape[0]} of {el.count} {el.name} items")
+    return data.astype(el.dtype("="), copy=False)
+
+
+def _read_ascii(path: Path, hdr: PlyHeader, idx: int) -> np.ndarray:
+    el = hdr.elements[idx]
+    nprop = len(el.props)
+    skip = sum(e.count for e in hdr.elements[:idx])
+    # Each item needs at least one character and one separator per property: a cheap bound that
+    # rejects absurd counts before any list of lines is built.
+    room = hdr.file_size - hdr.header_bytes
+    if el.count * 2 * max(nprop, 1) - 1 > room:
+        raise PlyError(
+            path,
+            f"header declares {el.count} {el.name} items but the file has only {room} bytes of ASCII data: "
+            "truncated or corrupt",
+        )
+    with open(path, "rb") as f:
+        f.seek(hdr.header_bytes)
+        lines = list(itertools.islice(f, skip, skip + el.count))
+    if len(lines) < el.count:
+        raise PlyError(path, f"PLY file ended after {len(lines)} of {el.count} {el.name} lines: truncated")
+    rows = [ln.split() for ln in lines]
+    lens = np.fromiter((len(r) for r in rows), dtype=np.int64, count=len(rows))
+    bad = np.flatnonzero(lens != nprop)
+    if bad.size:
+        i = int(bad[0])
+        raise PlyError(path, f"ASCII {el.name} line {i} has {lens[i]} values, expected {nprop}")
+    table = np.array(rows, dtype=object).reshape(el.count, nprop) if el.count else np.empty((0, nprop), object)
+    out = np.empty(el.count, dtype=el.dtype("="))
+    for j, (n, t) in enumerate(el.props):
+        col = table[:, j].astype(str)
+        try:
+            if t.startswith("f"):
+                out[n] = col.astype(np.float64)
+            else:
+                v = col.astype(np.int64)
+                info = np.iinfo(t)
+                if v.size and (v.min() < info.min or v.max() > info.max):
+                    raise ValueError
+                out[n] = v
+        except ValueError:
+            raise PlyError(path, f"ASCII {el.name} property {n!r} has a value that is not a valid {t}") from None
+    return out
+
+
+def ply_compatible(name: str, a: np.ndarray) -> np.ndarray:
+    """``a`` as a dtype PLY can store (bool -> uint8, 64-bit ints -> 32-bit when they fit, floats -> float32)."""
+    a = np.asarray(a)
+    if a.dtype == np.bool_:
+        return a.astype(np.uint8)
+    if a.dtype.str[1:] in _NUMPY_TO_PLY:
+        return a
+    if a.dtype.kind in "iu":
+        t = np.int32 if a.dtype.kind == "i" else np.uint32
+        info = np.iinfo(t)
+        if a.size and (a.min() < info.min or a.max() > info.max):
+            raise ValueError(f"property {name!r} ({a.dtype}) does not fit the 32-bit integers PLY stores")
+        return a.astype(t)
+    if a.dtype.kind == "f":
+        return a.astype(np.float32)
+    raise ValueError(f"property {name!r} has dtype {a.dtype} which PLY cannot store")
+
+
+def write_element(
+    path: str | Path, data: np.ndarray, name: str = "vertex", comments: Sequence[str] = ()
+) -> None:
+    """Write a structured array as a binary little-endian PLY with one element (atomically).
+
+    Args:
+        path: the PLY file to write.
+        data: (count,) structured array of scalar fields.
+        name: element name.
+        comments: header comment lines.
+    """
+    fields = data.dtype.names or ()
+    lines = ["ply", "format binary_little_endian 1.0"]
+    lines += [f"comment {c}" for c in comments]
+    lines.append(f"element {name} {data.shape[0]}")
+    le = []
+    for n in fields:
+        code = data.dtype[n].str[1:]
+        if code not in _NUMPY_TO_PLY:
+            raise ValueError(f"property {n!r} has dtype {data.dtype[n]} which PLY cannot store")
+        lines.append(f"property {_NUMPY_TO_PLY[code]} {n}")
+        le.append((n, "<" + code))
+    lines.append("end_header")
+    header = ("\n".join(lines) + "\n").encode("ascii")
+    body = np.ascontiguousarray(data.astype(np.dtype(le), copy=False))
+    with atomic_write(path) as f:
+        f.write(header)
+        f.write(body.tobytes())

@@ -1,0 +1,230 @@
+"""INRIA Gaussian PLY files (3DGS and 2DGS): read with activations, write with their inverses.
+
+Stored (pre-activation) properties: ``x y z``, optional ``nx ny nz``, ``f_dc_0..2``, ``f_rest_*``
+(channel-major: all coefficients of R, then G, then B), ``opacity`` (logit), ``scale_0..2``
+(log; 2DGS: ``scale_0..1``) and ``rot_0..3`` (unnormalised quaternion w, x, y, z). Every other
+vertex property is kept in ``GaussianScene.extra`` and written back.
+
+Round trip. Activations are computed in float64 and rounded to float32. A scene that was read
+from a file remembers (in a private weak-keyed cache) the raw stored opacity, scale and rotation
+arrays; when it is written unchanged those raw values are written, so read → write reproduces the
+vertex data byte for byte. Any other scene is written through the inverse activations (logit, log,
+the unit quaternion), so read(write(s)) equals s to float32 rounding: quaternions exactly (rows
+already unit to float32 precision are not renormalised), opacities to a few ulps, scales to a
+relative error of about |log s|·2⁻²⁴ (exact in most cases).
+"""
+
+from __future__ import annotations
+
+import logging
+import re
+import weakref
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from relags.errors import PlyError
+from relags.io._ply import ply_compatible, read_element, write_element
+from relags.scene import GaussianScene
+
+log = logging.getLogger(__name__)
+
+_F_REST = re.compile(r"f_rest_(\d+)$")
+
+
+@dataclass(frozen=True, eq=False)
+class _Raw:
+    """What a scene read from disk stored before activation (for exact re-writes)."""
+
+    opacity: np.ndarray  # (N,) float32 logits
+    scales: np.ndarray  # (N, S) float32 log scales
+    quats: np.ndarray  # (N, 4) float32 unnormalised
+    layout: tuple[tuple[str, str], ...]  # (property, dtype code) in file order
+    comments: tuple[str, ...]
+
+
+_RAW: "weakref.WeakKeyDictionary[GaussianScene, _Raw]" = weakref.WeakKeyDictionary()
+
+
+def _sigmoid(x: np.ndarray) -> np.ndarray:
+    with np.errstate(over="ignore"):
+        return (1.0 / (1.0 + np.exp(-x.astype(np.float64)))).astype(np.float32)
+
+
+def _logit(p: np.ndarray) -> np.ndarray:
+    # 1 − 2⁻⁵³ and 1e-300 are chosen so that sigmoid(logit(p)) rounds back to 1.0 and 0.0 in float32.
+    q = np.clip(p.astype(np.float64), 1e-300, 1.0 - 2.0**-53)
+    return (np.log(q) - np.log1p(-q)).astype(np.float32)
+
+
+def _exp(x: np.ndarray) -> np.ndarray:
+    with np.errstate(over="ignore"):
+        return np.exp(x.astype(np.float64)).astype(np.float32)
+
+
+def _log(s: np.ndarray) -> np.ndarray:
+    return np.log(np.clip(s.astype(np.float64), 1e-300, None)).astype(np.float32)
+
+
+def _normalize(q: np.ndarray) -> np.ndarray:
+    # Rows already unit to float32 precision are kept as they are: normalising them again would
+    # move them by an ulp, and this way writing unit quaternions and reading them back is exact.
+    q64 = q.astype(np.float64)
+    norm = np.linalg.norm(q64, axis=1, keepdims=True)
+    out = (q64 / norm).astype(np.float32)
+    unit = np.abs(norm[:, 0] - 1.0) <= 2.0**-21
+    out[unit] = q[unit]
+    return out
+
+
+def _columns(data: np.ndarray, names: list[str]) -> np.ndarray:
+    """(N, len(names)) float32 stack of structured-array fields."""
+    out = np.empty((data.shape[0], len(names)), np.float32)
+    for j, n in enumerate(names):
+        out[:, j] = data[n]
+    return out
+
+
+def _require_finite(path: Path, arr: np.ndarray, names: list[str]) -> None:
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        rows, cols = np.nonzero(bad)
+        col = np.bincount(cols, minlength=len(names))
+        j = int(np.argmax(col))
+        first = int(rows[cols == j].min())
+        raise PlyError(path, f"property {names[j]!r} has {int(col[j])} NaN/inf values (first at vertex {first})")
+
+
+def _sh_layout(path: Path, names: tuple[str, ...]) -> int:
+    """Number K of SH coefficients per channel implied by the ``f_rest_*`` properties."""
+    idx = sorted(int(m.group(1)) for n in names if (m := _F_REST.match(n)))
+    if idx != list(range(len(idx))):
+        raise PlyError(path, f"f_rest_* properties are not numbered 0..{len(idx) - 1} contiguously")
+    k = len(idx) // 3 + 1
+    if len(idx) % 3 or k not in (1, 4, 9, 16):
+        raise PlyError(path, f"{len(idx)} f_rest_* properties do not match SH degree 0..3 (0, 9, 24 or 45)")
+    return k
+
+
+def read_gaussians(path: str | Path) -> GaussianScene:
+    """Read an INRIA Gaussian PLY (3DGS or 2DGS, binary or ASCII) and activate its parameters.
+
+    Args:
+        path: the ``point_cloud.ply`` file.
+
+    Returns:
+        The scene: means (N, 3), scales (N, 3) or (N, 2) = exp(scale_*), quats (N, 4) unit wxyz,
+        opacities (N,) = sigmoid(opacity), sh (N, K, 3), normals when ``nx ny nz`` are present,
+        extra = every other property.
+
+    Raises:
+        PlyError: malformed or truncated file, missing properties, NaN/inf values, zero-norm
+            quaternions, or scales that overflow float32.
+    """
+    path = Path(path)
+    data, hdr = read_element(path, "vertex")
+    names = data.dtype.names or ()
+    has = set(names)
+    ns = 3 if "scale_2" in has else 2
+    required = ["x", "y", "z", "f_dc_0", "f_dc_1", "f_dc_2", "opacity"]
+    required += [f"scale_{i}" for i in range(ns)] + [f"rot_{i}" for i in range(4)]
+    missing = [n for n in required if n not in has]
+    if missing:
+        raise PlyError(path, f"not a Gaussian PLY: missing required properties {', '.join(missing)}")
+    k = _sh_layout(path, names)
+    rest = [f"f_rest_{i}" for i in range(3 * (k - 1))]
+    normal_names = ["nx", "ny", "nz"] if {"nx", "ny", "nz"} <= has else []
+    core = ["x", "y", "z", "f_dc_0", "f_dc_1", "f_dc_2", *rest, "opacity"]
+    core += [f"scale_{i}" for i in range(ns)] + [f"rot_{i}" for i in range(4)] + normal_names
+    table = _columns(data, core)  # [N, P]
+    _require_finite(path, table, core)
+    n = data.shape[0]
+    means = np.ascontiguousarray(table[:, 0:3])
+    dc = table[:, 3:6]
+    rest_t = table[:, 6 : 6 + len(rest)].reshape(n, 3, k - 1).transpose(0, 2, 1)  # [N, K-1, 3]
+    sh = np.ascontiguousarray(np.concatenate([dc[:, None, :], rest_t], axis=1))
+    c = 6 + len(rest)
+    raw_op = np.ascontiguousarray(table[:, c])
+    raw_sc = np.ascontiguousarray(table[:, c + 1 : c + 1 + ns])
+    raw_q = np.ascontiguousarray(table[:, c + 1 + ns : c + 5 + ns])
+    norms = np.linalg.norm(raw_q.astype(np.float64), axis=1)
+    zero = np.flatnonzero(norms == 0)
+    if zero.size:
+        raise PlyError(path, f"{zero.size} zero-norm quaternions rot_0..3 (first at vertex {int(zero[0])})")
+    scales = _exp(raw_sc)
+    if not np.isfinite(scales).all():
+        first = int(np.flatnonzero(~np.isfinite(scales).all(axis=1))[0])
+        raise PlyError(path, f"scale_* too large: exp overflows float32 (first at vertex {first})")
+    normals = np.ascontiguousarray(table[:, c + 5 + ns :]) if normal_names else None
+    used = set(core)
+    extra = {nm: np.ascontiguousarray(data[nm]) for nm in names if nm not in used}
+    scene = GaussianScene(
+        means=means,
+        scales=scales,
+        quats=_normalize(raw_q),
+        opacities=_sigmoid(raw_op),
+        sh=sh,
+        kind="3dgs" if ns == 3 else "2dgs",
+        normals=normals,
+        extra=extra,
+    )
+    layout = tuple((nm, data.dtype[nm].str[1:]) for nm in names)
+    _RAW[scene] = _Raw(raw_op, raw_sc, raw_q, layout, hdr.comments)
+    log.debug("read %d %s Gaussians (SH degree %d) from %s", n, scene.kind, scene.sh_degree, path)
+    return scene
+
+
+def _stored(scene: GaussianScene) -> dict[str, np.ndarray]:
+    """Property name -> (N,) stored (pre-activation) values."""
+    raw = _RAW.get(scene)
+    same = raw is not None and raw.opacity.shape[0] == scene.n
+    op = raw.opacity if same and np.array_equal(_sigmoid(raw.opacity), scene.opacities) else _logit(scene.opacities)
+    sc = raw.scales if same and np.array_equal(_exp(raw.scales), scene.scales) else _log(scene.scales)
+    q = raw.quats if same and np.array_equal(_normalize(raw.quats), scene.quats) else np.asarray(scene.quats, np.float32)
+    cols: dict[str, np.ndarray] = {"x": scene.means[:, 0], "y": scene.means[:, 1], "z": scene.means[:, 2]}
+    if scene.normals is not None:
+        cols.update(nx=scene.normals[:, 0], ny=scene.normals[:, 1], nz=scene.normals[:, 2])
+    k = scene.sh.shape[1]
+    for c in range(3):
+        cols[f"f_dc_{c}"] = scene.sh[:, 0, c]
+    for c in range(3):
+        for j in range(k - 1):
+            cols[f"f_rest_{c * (k - 1) + j}"] = scene.sh[:, 1 + j, c]
+    cols["opacity"] = op
+    for i in range(sc.shape[1]):
+        cols[f"scale_{i}"] = sc[:, i]
+    for i in range(4):
+        cols[f"rot_{i}"] = q[:, i]
+    cols = {n: np.asarray(v, np.float32) for n, v in cols.items()}
+    for n, v in scene.extra.items():
+        if n in cols:
+            raise ValueError(f"extra property {n!r} collides with a Gaussian property")
+        cols[n] = ply_compatible(n, v)
+    return cols
+
+
+def write_gaussians(scene: GaussianScene, path: str | Path) -> None:
+    """Write a scene as a binary little-endian INRIA PLY (atomically: no partial file on failure).
+
+    Args:
+        scene: the scene (activated values); ``extra`` properties are written after the others,
+            or in the original file order when the scene was read from a PLY.
+        path: the ``.ply`` file to write; its folder is created when missing.
+    """
+    cols = _stored(scene)
+    raw = _RAW.get(scene)
+    order = list(cols)
+    comments: tuple[str, ...] = ()
+    if raw is not None and {n for n, _ in raw.layout} == set(cols):
+        order = [n for n, _ in raw.layout]
+        comments = raw.comments
+    dtypes = {n: cols[n].dtype.str[1:] for n in order}
+    if raw is not None and order == [n for n, _ in raw.layout]:
+        dtypes = {n: code if code.startswith("f") == cols[n].dtype.str[1:].startswith("f") else dtypes[n]
+                  for n, code in raw.layout}  # fmt: skip
+    data = np.empty(scene.n, dtype=np.dtype([(n, "<" + dtypes[n]) for n in order]))
+    for n in order:
+        data[n] = cols[n]
+    write_element(path, data, "vertex", comments)
+    log.debug("wrote %d %s Gaussians to %s", scene.n, scene.kind, path)

@@ -1,0 +1,222 @@
+"""Per-Gaussian projection (ALGORITHMS.md §1) and THE screen footprint used by every path.
+
+Footprint (the single definition; the numba path, the torch path and ``tests/reference/raster.py``
+all implement exactly this, in float64):
+
+* Projected centre m = (fx·x/z + cx, fy·y/z + cy) in K's pixel coordinates, (x, y, z) the centre in
+  camera coordinates. Pixel (u, v) is sampled at its centre (u + 0.5, v + 0.5).
+* Integer half-sizes (rx, ry) of the 3σ screen bounding box, rounded up:
+  - 3DGS: rx = ceil(3·sqrt(Σ'_xx)), ry = ceil(3·sqrt(Σ'_yy)), Σ' the EWA 2D covariance plus the
+    0.3 px low-pass (the axis-aligned box of the 3σ ellipse).
+  - 2DGS: rx = ceil(max(|c_x − m_x| + e_x, 3·0.7071)) (same for y), where c ± e is the exact
+    axis-aligned box of the projected 3σ disc of the surfel (a conic, computed from its dual), so
+    the box holds both that disc and the 2D low-pass disc around m.
+* Pixel (u, v) is in the footprint iff |u + 0.5 − m_x| ≤ rx and |v + 0.5 − m_y| ≤ ry, i.e.
+  u ∈ [ceil(m_x − rx − 0.5), floor(m_x + rx − 0.5)] ∩ [0, W − 1] (v likewise). A Gaussian with an
+  empty footprint, a centre depth ≤ near, a non-positive 2D covariance determinant or (2DGS) a 3σ
+  disc crossing the camera's principal plane is culled.
+
+A splat is evaluated only at pixels of its footprint; outside it contributes nothing. 3DGS follows
+3DGS in clamping x/z and y/z to the view frustum widened by 15 % of the image per side before the
+Jacobian (this only changes Gaussians whose centre lies well outside the image).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+LOWPASS = 0.3
+"""3DGS: added to the diagonal of the 2D covariance (pixels²)."""
+FILTER_2D = 0.7071
+"""2DGS: standard deviation (pixels) of the screen-space low-pass; sets the minimum radius 3·0.7071
+(the low-pass term itself is ρ_2d = 2‖d‖², ALGORITHMS.md §1)."""
+FRUSTUM_MARGIN = 0.15
+"""3DGS: x/z, y/z are clamped to the frustum widened by this fraction of the image per side."""
+
+
+@nb.njit(inline="always", cache=True)
+def _quat_to_rot(qw: float, qx: float, qy: float, qz: float, R: np.ndarray) -> None:
+    n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    if n > 0.0:
+        qw, qx, qy, qz = qw / n, qx / n, qy / n, qz / n
+    else:
+        qw = 1.0
+    R[0, 0] = 1.0 - 2.0 * (qy * qy + qz * qz)
+    R[0, 1] = 2.0 * (qx * qy - qw * qz)
+    R[0, 2] = 2.0 * (qx * qz + qw * qy)
+    R[1, 0] = 2.0 * (qx * qy + qw * qz)
+    R[1, 1] = 1.0 - 2.0 * (qx * qx + qz * qz)
+    R[1, 2] = 2.0 * (qy * qz - qw * qx)
+    R[2, 0] = 2.0 * (qx * qz - qw * qy)
+    R[2, 1] = 2.0 * (qy * qz + qw * qx)
+    R[2, 2] = 1.0 - 2.0 * (qx * qx + qy * qy)
+
+
+@nb.njit(inline="always", cache=True)
+def _pixel_range(m: float, r: float, size: int) -> tuple[int, int]:
+    """Inclusive pixel index range [lo, hi] of centres within r of m, clipped to [0, size − 1]."""
+    lo = math.ceil(m - r - 0.5)
+    hi = math.floor(m + r - 0.5)
+    lo = max(lo, 0.0)
+    hi = min(hi, size - 1.0)
+    if not (lo <= hi):  # also false for NaN
+        return 0, -1
+    return int(lo), int(hi)
+
+
+@nb.njit(inline="always", cache=True)
+def _cam_point(viewmat: np.ndarray, p0: float, p1: float, p2: float, out: np.ndarray) -> None:
+    for r in range(3):
+        out[r] = viewmat[r, 0] * p0 + viewmat[r, 1] * p1 + viewmat[r, 2] * p2 + viewmat[r, 3]
+
+
+@nb.njit(parallel=True, cache=True)
+def project_3dgs(means, scales, quats, viewmat, K, width, height, near):
+    """EWA projection of 3D Gaussians.
+
+    Args:
+        means: (N, 3) float32; scales: (N, 3) float32 activated; quats: (N, 4) float32 (w, x, y, z).
+        viewmat: (4, 4) float64 world-to-camera; K: (3, 3) float64.
+
+    Returns:
+        depth (N,) float32 view depth of every centre; rect (N, 4) int32 inclusive footprint
+        (u0, u1, v0, v1), u0 > u1 when culled; mean2d (N, 2) float64; params (N, 9) float64 whose
+        first three entries are the conic (a, b, c) of the inverse low-passed covariance.
+    """
+    n = means.shape[0]
+    depth = np.empty(n, np.float32)
+    rect = np.empty((n, 4), np.int32)
+    mean2d = np.zeros((n, 2))
+    params = np.zeros((n, 9))
+    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+    lim_x_lo = (-cx - FRUSTUM_MARGIN * width) / fx
+    lim_x_hi = (width - cx + FRUSTUM_MARGIN * width) / fx
+    lim_y_lo = (-cy - FRUSTUM_MARGIN * height) / fy
+    lim_y_hi = (height - cy + FRUSTUM_MARGIN * height) / fy
+    for i in nb.prange(n):
+        R = np.empty((3, 3))
+        pc = np.empty(3)
+        rect[i, 0], rect[i, 1], rect[i, 2], rect[i, 3] = 0, -1, 0, -1
+        _cam_point(viewmat, means[i, 0], means[i, 1], means[i, 2], pc)
+        z = pc[2]
+        depth[i] = z
+        if not (z > near):
+            continue
+        _quat_to_rot(quats[i, 0], quats[i, 1], quats[i, 2], quats[i, 3], R)
+        # M = R·S; covariance in world = M Mᵀ; T = J·W (2×3); Σ2D = (T M)(T M)ᵀ.
+        txz = min(max(pc[0] / z, lim_x_lo), lim_x_hi)
+        tyz = min(max(pc[1] / z, lim_y_lo), lim_y_hi)
+        j00, j02 = fx / z, -fx * txz / z
+        j11, j12 = fy / z, -fy * tyz / z
+        a = 0.0
+        b = 0.0
+        c = 0.0
+        for k in range(3):
+            # column k of W·R·S
+            s = scales[i, k]
+            w0 = (viewmat[0, 0] * R[0, k] + viewmat[0, 1] * R[1, k] + viewmat[0, 2] * R[2, k]) * s
+            w1 = (viewmat[1, 0] * R[0, k] + viewmat[1, 1] * R[1, k] + viewmat[1, 2] * R[2, k]) * s
+            w2 = (viewmat[2, 0] * R[0, k] + viewmat[2, 1] * R[1, k] + viewmat[2, 2] * R[2, k]) * s
+            t0 = j00 * w0 + j02 * w2
+            t1 = j11 * w1 + j12 * w2
+            a += t0 * t0
+            b += t0 * t1
+            c += t1 * t1
+        a += LOWPASS
+        c += LOWPASS
+        det = a * c - b * b
+        if not (det > 0.0):
+            continue
+        mx = fx * pc[0] / z + cx
+        my = fy * pc[1] / z + cy
+        rx = math.ceil(3.0 * math.sqrt(a))
+        ry = math.ceil(3.0 * math.sqrt(c))
+        u0, u1 = _pixel_range(mx, rx, width)
+        v0, v1 = _pixel_range(my, ry, height)
+        if u0 > u1 or v0 > v1:
+            continue
+        rect[i, 0], rect[i, 1], rect[i, 2], rect[i, 3] = u0, u1, v0, v1
+        mean2d[i, 0], mean2d[i, 1] = mx, my
+        params[i, 0], params[i, 1], params[i, 2] = c / det, -b / det, a / det
+    return depth, rect, mean2d, params
+
+
+@nb.njit(inline="always", cache=True)
+def _conic_extent(r0: float, r1: float, r2: float, s0: float, s1: float, s2: float) -> tuple[float, float, float]:
+    """Centre, half-extent and the dual-conic entry C*_22 of one image axis of a projected disc.
+
+    (r0, r1, r2) is the pixel-axis row and (s0, s1, s2) the depth row of M' (the surfel's (u, v, 1)
+    → homogeneous pixel map with u, v in units of 3σ). The disc u² + v² ≤ 1 has the dual image conic
+    C* = M' diag(1, 1, −1) M'ᵀ; the tangent lines x = const solve C*00 − 2x C*02 + x² C*22 = 0.
+    """
+    c00 = r0 * r0 + r1 * r1 - r2 * r2
+    c02 = r0 * s0 + r1 * s1 - r2 * s2
+    c22 = s0 * s0 + s1 * s1 - s2 * s2
+    if not (c22 < 0.0):
+        return 0.0, 0.0, c22
+    centre = c02 / c22
+    ext = math.sqrt(max(0.0, centre * centre - c00 / c22))
+    return centre, ext, c22
+
+
+@nb.njit(parallel=True, cache=True)
+def project_2dgs(means, scales, quats, viewmat, K, width, height, near):
+    """Projection of 2D Gaussian surfels (ray–splat intersection set-up).
+
+    Args:
+        means: (N, 3) float32; scales: (N, 2) float32 activated; quats: (N, 4) float32 (w, x, y, z).
+
+    Returns:
+        As :func:`project_3dgs`, with params (N, 9) the row-major 3×3 matrix M mapping surfel
+        coordinates (u, v, 1) (u, v in units of the scales) to homogeneous pixel coordinates.
+    """
+    n = means.shape[0]
+    depth = np.empty(n, np.float32)
+    rect = np.empty((n, 4), np.int32)
+    mean2d = np.zeros((n, 2))
+    params = np.zeros((n, 9))
+    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+    rmin = 3.0 * FILTER_2D
+    for i in nb.prange(n):
+        R = np.empty((3, 3))
+        pc = np.empty(3)
+        M = np.empty((3, 3))
+        rect[i, 0], rect[i, 1], rect[i, 2], rect[i, 3] = 0, -1, 0, -1
+        _cam_point(viewmat, means[i, 0], means[i, 1], means[i, 2], pc)
+        z = pc[2]
+        depth[i] = z
+        if not (z > near):
+            continue
+        _quat_to_rot(quats[i, 0], quats[i, 1], quats[i, 2], quats[i, 3], R)
+        for k in range(3):
+            if k < 2:
+                s = scales[i, k]
+                w0 = (viewmat[0, 0] * R[0, k] + viewmat[0, 1] * R[1, k] + viewmat[0, 2] * R[2, k]) * s
+                w1 = (viewmat[1, 0] * R[0, k] + viewmat[1, 1] * R[1, k] + viewmat[1, 2] * R[2, k]) * s
+                w2 = (viewmat[2, 0] * R[0, k] + viewmat[2, 1] * R[1, k] + viewmat[2, 2] * R[2, k]) * s
+            else:
+                w0, w1, w2 = pc[0], pc[1], pc[2]
+            M[0, k] = fx * w0 + cx * w2
+            M[1, k] = fy * w1 + cy * w2
+            M[2, k] = w2
+        mx = fx * pc[0] / z + cx
+        my = fy * pc[1] / z + cy
+        ccx, ex, c22 = _conic_extent(3.0 * M[0, 0], 3.0 * M[0, 1], M[0, 2], 3.0 * M[2, 0], 3.0 * M[2, 1], M[2, 2])
+        ccy, ey, _ = _conic_extent(3.0 * M[1, 0], 3.0 * M[1, 1], M[1, 2], 3.0 * M[2, 0], 3.0 * M[2, 1], M[2, 2])
+        if not (c22 < 0.0):
+            continue
+        rx = math.ceil(max(abs(ccx - mx) + ex, rmin))
+        ry = math.ceil(max(abs(ccy - my) + ey, rmin))
+        u0, u1 = _pixel_range(mx, rx, width)
+        v0, v1 = _pixel_range(my, ry, height)
+        if u0 > u1 or v0 > v1:
+            continue
+        rect[i, 0], rect[i, 1], rect[i, 2], rect[i, 3] = u0, u1, v0, v1
+        mean2d[i, 0], mean2d[i, 1] = mx, my
+        for r in range(3):
+            for k in range(3):
+                params[i, 3 * r + k] = M[r, k]
+    return depth, rect, mean2d, params
