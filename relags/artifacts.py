@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from datetime import datetime, timezone
 from importlib import metadata as importlib_metadata
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 import pandas as pd
@@ -125,6 +125,9 @@ SCHEMAS: dict[str, tuple[Column, ...]] = {
         _c("peak_rss_mb", pa.float64(), "peak resident memory of the process during the stage, MiB"),
         _c("n_gaussians", pa.int64(), "input Gaussians"),
         _c("n_views", pa.int32(), "input views"),
+        _c("dataset", pa.string(), "dataset (run-level timings only)", required=False),
+        _c("scene", pa.string(), "scene (run-level timings only)", required=False),
+        _c("variant", pa.string(), "variant (run-level timings only)", required=False),
     ),
     "failures": (
         _c("run_id", pa.string(), "benchmark run id"),
@@ -139,9 +142,34 @@ SCHEMAS: dict[str, tuple[Column, ...]] = {
 """Artifact name -> its columns, in file order."""
 
 
+def _type_name(c: Column) -> str:
+    if c.vector:
+        return "fixed_size_list<float32>[D]"
+    t = c.type
+    if pa.types.is_fixed_size_list(t):
+        return f"fixed_size_list<float32>[{t.list_size}]"
+    if pa.types.is_list(t):
+        return f"list<{'string' if pa.types.is_string(t.value_type) else 'float32'}>"
+    return {"float": "float32", "double": "float64"}.get(str(t), str(t))
+
+
+def schema_markdown() -> str:
+    """The schemas as Markdown tables (what docs/artifacts.md shows; a test keeps them in step)."""
+    parts = []
+    for name, cols in SCHEMAS.items():
+        parts.append(f"### `{name}.parquet`\n\n| column | type | required | meaning |\n|---|---|---|---|")
+        parts += [f"| `{c.name}` | `{_type_name(c)}` | {'yes' if c.required else 'no'} | {c.doc} |" for c in cols]
+        parts.append("")
+    return "\n".join(parts)
+
+
 def artifact_path(folder: str | Path, name: str) -> Path:
     """``folder/<name>.parquet``."""
     return Path(folder) / f"{name}.parquet"
+
+
+def _is_missing(v: Any) -> bool:
+    return v is None or (isinstance(v, float) and v != v)
 
 
 def _to_arrow_column(values: pd.Series, col: Column, name: str) -> pa.Array:
@@ -149,17 +177,21 @@ def _to_arrow_column(values: pd.Series, col: Column, name: str) -> pa.Array:
     if pa.types.is_list(t) or pa.types.is_fixed_size_list(t):
         if pa.types.is_string(t.value_type):
             return pa.array([list(map(str, v)) for v in values], type=t)
-        rows = [np.asarray(v, np.float32).ravel() for v in values]
+        missing = np.array([_is_missing(v) for v in values], bool)
+        rows = [None if m else np.asarray(v, np.float32).ravel() for v, m in zip(values, missing)]
+        present = [r for r in rows if r is not None]
         if pa.types.is_fixed_size_list(t):
             size = t.list_size
         else:
-            size = rows[0].size if rows else 0
+            size = present[0].size if present else 0
             if not col.vector:
-                return pa.array([r.tolist() for r in rows], type=pa.list_(t.value_type))
-        if any(r.size != size for r in rows):
+                return pa.array([None if r is None else r.tolist() for r in rows], type=pa.list_(t.value_type))
+        if any(r.size != size for r in present):
             raise ArtifactError(None, f"{name}.{col.name}: expected vectors of {size} floats")
-        flat = np.concatenate(rows) if rows else np.zeros(0, np.float32)
-        return pa.FixedSizeListArray.from_arrays(pa.array(flat, pa.float32()), size)
+        zero = np.zeros(size, np.float32)
+        flat = np.concatenate([zero if r is None else r for r in rows]) if rows else np.zeros(0, np.float32)
+        mask = pa.array(missing) if missing.any() else None
+        return pa.FixedSizeListArray.from_arrays(pa.array(flat, pa.float32()), size, mask=mask)
     arr = values.to_numpy() if t != pa.string() else values.astype(str).to_numpy(dtype=object)
     return pa.array(arr, type=t)
 
@@ -222,6 +254,26 @@ def write_artifact(
     return path
 
 
+def copy_artifact(src_folder: str | Path, dst_folder: str | Path, name: str, meta: Mapping[str, Any]) -> Path:
+    """Copy ``src_folder/<name>.parquet`` to ``dst_folder`` atomically, with new ``relags`` metadata."""
+    table = pq.read_table(artifact_path(src_folder, name))
+    info = {"artifact": name, **dict(meta)}
+    table = table.replace_schema_metadata({META_KEY: json.dumps(info, sort_keys=True).encode()})
+    path = artifact_path(dst_folder, name)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
+    try:
+        with open(tmp, "wb") as fh:
+            pq.write_table(table, fh, compression="zstd")
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
 def read_meta(path: str | Path) -> dict[str, Any] | None:
     """The ``relags`` metadata of an artifact file, or None when it is absent or unreadable."""
     try:
@@ -239,7 +291,10 @@ def _from_arrow(table: pa.Table) -> pd.DataFrame:
         t = col.type
         if pa.types.is_fixed_size_list(t):
             flat = col.values.to_numpy(zero_copy_only=False).reshape(len(col), t.list_size)
-            out[name] = list(flat)
+            rows = list(flat)
+            if col.null_count:
+                rows = [None if null else r for r, null in zip(rows, col.is_null().to_numpy(zero_copy_only=False))]
+            out[name] = rows
         elif pa.types.is_list(t) and not pa.types.is_string(t.value_type):
             out[name] = [np.asarray(v, np.float32) for v in col.to_pylist()]
         else:
@@ -311,16 +366,25 @@ def hash_file(path: str | Path, memo: dict[str, list] | None = None) -> str:
     p = Path(path)
     st = p.stat()
     key = str(p.resolve())
-    if memo is not None and key in memo and memo[key][:2] == [st.st_size, st.st_mtime_ns]:
-        return memo[key][2]
+    stat = [st.st_size, st.st_mtime_ns]
+    for m in (memo, _PROCESS_HASHES):
+        if m is not None and key in m and list(m[key][:2]) == stat:
+            if memo is not None:
+                memo[key] = list(m[key])
+            return m[key][2]
     h = hashlib.sha256()
     with open(p, "rb") as fh:
         for block in iter(lambda: fh.read(1 << 22), b""):
             h.update(block)
     digest = h.hexdigest()[:16]
+    _PROCESS_HASHES[key] = [*stat, digest]
     if memo is not None:
-        memo[key] = [st.st_size, st.st_mtime_ns, digest]
+        memo[key] = [*stat, digest]
     return digest
+
+
+_PROCESS_HASHES: dict[str, list] = {}
+"""This process's file hashes by (size, mtime), shared by every scene context."""
 
 
 def hash_path(path: str | Path, memo: dict[str, list] | None = None) -> str:
@@ -393,3 +457,90 @@ def artifact_has_stage(folder: str | Path, name: str, stage: str, key: str) -> b
     """Whether ``folder/<name>.parquet`` exists and records ``stage`` with cache key ``key``."""
     meta = read_meta(artifact_path(folder, name))
     return bool(meta) and meta.get("stages", {}).get(stage) == key
+
+
+# --------------------------------------------------------------------------- annotation exports
+
+
+def top_classes(features: np.ndarray, class_emb: np.ndarray, names: Sequence[str], k: int = 3) -> tuple[list, list]:
+    """Best ``k`` class names and cosine scores per feature row (zero rows: no classes).
+
+    Args:
+        features: (M, D) unit (or zero) cluster features.
+        class_emb: (C, D) unit class-name embeddings.
+        names: C class names.
+        k: classes kept per row.
+
+    Returns:
+        (names per row, scores per row), best first.
+    """
+    f = np.asarray(features, np.float32)
+    s = f @ np.asarray(class_emb, np.float32).T  # [M, C]
+    order = np.argsort(-s, axis=1, kind="stable")[:, :k]
+    seen = np.linalg.norm(f, axis=1) > 0
+    out_n = [[names[j] for j in row] if ok else [] for row, ok in zip(order, seen)]
+    out_s = [[float(s[i, j]) for j in row] if ok else [] for i, (row, ok) in enumerate(zip(order, seen))]
+    return out_n, out_s
+
+
+def scene_graph_json(scan: str, clusters: pd.DataFrame, edges: pd.DataFrame, class_names: Sequence[Sequence[str]], class_scores) -> dict:
+    """The predicted scene graph in the 3DSSG ``relationships.json`` layout, with scores.
+
+    The 3DSSG fields keep their meaning so that 3DSSG tools read the file: ``objects`` maps an
+    object id (string) to its best class name and ``relationships`` lists ``[subject, object,
+    predicate index, predicate name]``. Added beside them: ``object_scores`` (id -> the top classes
+    with cosine scores), ``parts`` (lower-level clusters: id -> level, cluster, parent object id,
+    classes and scores) and ``relationship_scores`` (the cosine of each relationship's predicate,
+    same order). Ids: top-level cluster c is ``c + 1``; lower-level clusters follow in (level
+    descending, cluster) order. Predicate indices refer to the order of first appearance in this file.
+
+    Args:
+        scan: the scan id.
+        clusters: ``clusters.parquet`` rows.
+        edges: ``edges.parquet`` rows.
+        class_names: per clusters row, best class names (best first).
+        class_scores: per clusters row, their scores.
+    """
+    c = clusters.reset_index(drop=True)
+    top = int(c["level"].max())
+    ids: dict[tuple[int, int], int] = {}
+    nxt = 1
+    for lvl in sorted(c["level"].unique(), reverse=True):
+        for cid in sorted(c.loc[c["level"] == lvl, "cluster_id"]):
+            ids[(int(lvl), int(cid))] = nxt
+            nxt += 1
+    row_of = {(int(lv), int(ci)): i for i, (lv, ci) in enumerate(zip(c["level"], c["cluster_id"]))}
+    parent = {(int(lv), int(ci)): int(p) for lv, ci, p in zip(c["level"], c["cluster_id"], c["parent_id"])}
+
+    def object_of(key: tuple[int, int]) -> int:
+        while key[0] < top:
+            key = (key[0] + 1, parent[key])
+        return ids[key]
+
+    objects, object_scores, parts = {}, {}, {}
+    for key, i in sorted(row_of.items(), key=lambda kv: ids[kv[0]]):
+        cls = [[n, round(float(s), 6)] for n, s in zip(class_names[i], class_scores[i])]
+        best = class_names[i][0] if len(class_names[i]) else "unknown"
+        if key[0] == top:
+            objects[str(ids[key])] = best
+            object_scores[str(ids[key])] = cls
+        else:
+            parts[str(ids[key])] = {"level": key[0], "cluster": key[1], "object": object_of(key), "class": best, "classes": cls}
+    rels, rel_scores, pred_index = [], [], {}
+    for lv, s, d, preds, scores in zip(edges["level"], edges["src"], edges["dst"], edges["predicates"], edges["scores"]):
+        if not len(preds):
+            continue
+        p = str(preds[0])
+        pid = pred_index.setdefault(p, len(pred_index))
+        rels.append([ids[(int(lv), int(s))], ids[(int(lv), int(d))], pid, p])
+        rel_scores.append(round(float(scores[0]), 6))
+    scan_entry = {
+        "scan": scan,
+        "objects": objects,
+        "relationships": rels,
+        "object_scores": object_scores,
+        "relationship_scores": rel_scores,
+        "parts": parts,
+        "predicates": list(pred_index),
+    }
+    return {"scans": [scan_entry]}

@@ -26,7 +26,7 @@ import numpy as np
 import pandas as pd
 
 from relags import artifacts as A
-from relags.config import RunConfig, config_hash, to_dict
+from relags.config import RunConfig, config_hash, save_config, to_dict
 from relags.datasets.base import SceneInputs
 from relags.errors import InputError
 
@@ -121,6 +121,9 @@ class StageContext:
     memo: dict[str, Any] = field(default_factory=dict)
     frames: dict[str, pd.DataFrame] = field(default_factory=dict)
     hash_memo: dict[str, list] = field(default_factory=dict)
+    donors: tuple[Path, ...] = ()
+    """Artifact folders of the same scene under other configs (benchmark variants): a stage whose
+    key matches a donor's finished stage is copied from there instead of recomputed."""
 
     @property
     def scene_name(self) -> str:
@@ -213,20 +216,10 @@ def lift_from_frame(c: pd.DataFrame):
 
 
 def graph_from_frames(edges: pd.DataFrame, clusters: pd.DataFrame):
-    """The stored scene graph: the ``edges`` frame (``SceneGraph.from_frames`` when available)."""
-    import relags.graph as G
+    """The stored ``SceneGraph`` (edges, boxes from the clusters' ``obb_*`` columns)."""
+    from relags.graph import SceneGraph
 
-    if hasattr(G.SceneGraph, "from_frames"):
-        return G.SceneGraph.from_frames(edges, clusters)
-    return StoredGraph(edges=edges, clusters=clusters)
-
-
-@dataclass(frozen=True)
-class StoredGraph:
-    """A scene graph read back from its artifacts: ``edges`` and ``clusters`` frames."""
-
-    edges: pd.DataFrame
-    clusters: pd.DataFrame
+    return SceneGraph.from_frames(edges, clusters)
 
 
 def gaussians_frame(prune, hierarchy=None) -> pd.DataFrame:
@@ -316,7 +309,9 @@ def _run_hierarchy(ctx: StageContext) -> dict[str, pd.DataFrame]:
     from relags.hierarchy import build_hierarchy
 
     pr = ctx.prune()
-    h = build_hierarchy(ctx.scene(), ctx.cameras(), ctx.views(), ctx.cfg.hierarchy, keep=pr.kept, render_cfg=ctx.cfg.render)
+    h = build_hierarchy(
+        ctx.scene(), ctx.cameras(), ctx.views(), ctx.cfg.hierarchy, keep=pr.kept, render_cfg=ctx.cfg.render, lift_cfg=ctx.cfg.lift
+    )
     ctx.memo["hierarchy"] = h
     return {"gaussians": gaussians_frame(pr, h)}
 
@@ -325,7 +320,7 @@ def _run_lift(ctx: StageContext) -> dict[str, pd.DataFrame]:
     from relags.lift import aggregate_features
 
     h = ctx.hierarchy()
-    res = aggregate_features(ctx.scene(), ctx.cameras(), ctx.views(), h, ctx.cfg.lift)
+    res = aggregate_features(ctx.scene(), ctx.cameras(), ctx.views(), h, ctx.cfg.lift, ctx.cfg.hierarchy, ctx.cfg.render)
     ctx.memo["lift"] = res
     return {"clusters": clusters_frame(ctx.scene(), h, res)}
 
@@ -339,13 +334,23 @@ def _encoder(ctx: StageContext, which: str = "text"):
 def _run_graph(ctx: StageContext) -> dict[str, pd.DataFrame]:
     from relags.graph import build_scene_graph
 
-    sg = build_scene_graph(ctx.scene(), ctx.hierarchy(), ctx.lift(), ctx.cfg.graph, _encoder(ctx, "predicate"))
+    extra = {}
+    if ctx.cfg.graph.source == "llm":  # Set-of-Mark lifting renders the views and reads the images
+        extra = {"cameras": ctx.cameras(), "images": ctx.inputs.images, "llm_cfg": ctx.cfg.llm}
+    sg = build_scene_graph(ctx.scene(), ctx.hierarchy(), ctx.lift(), ctx.cfg.graph, _encoder(ctx, "predicate"), **extra)
     ctx.memo["graph"] = sg
     clusters = ctx.frame("clusters").drop(columns=["obb_center", "obb_axes", "obb_half_extents"], errors="ignore")
-    boxes = getattr(sg, "boxes", None)
-    if boxes is not None:  # a frame keyed (level, cluster_id) with the three obb_* columns
-        clusters = clusters.merge(boxes, on=["level", "cluster_id"], how="left", validate="one_to_one")
+    if len(sg.boxes):  # keyed (level, cluster_id) with the three obb_* columns; levels without boxes stay empty
+        clusters = _merge_boxes(clusters, sg.boxes)
     return {"clusters": clusters, "edges": sg.edges}
+
+
+def _merge_boxes(clusters: pd.DataFrame, boxes: pd.DataFrame) -> pd.DataFrame:
+    """Boxes onto the cluster rows; clusters without a box (levels below the graphs) get None."""
+    out = clusters.merge(boxes, on=["level", "cluster_id"], how="left", validate="one_to_one")
+    for col in ("obb_center", "obb_axes", "obb_half_extents"):
+        out[col] = [np.asarray(v, np.float32).ravel() if isinstance(v, (np.ndarray, list)) else None for v in out[col]]
+    return out
 
 
 def _run_evaluate(ctx: StageContext) -> dict[str, pd.DataFrame]:
@@ -392,8 +397,8 @@ class StageRecord:
         scene: scene name.
         stage: stage name.
         key: the stage's cache key.
-        action: 'ran' or 'cached'.
-        seconds: wall time of the work (0 when cached).
+        action: 'ran', 'cached' (outputs current) or 'reused' (copied from a donor folder).
+        seconds: wall time of the work (0 unless it ran).
         peak_rss_mb: peak resident memory during the stage, MiB (0 when cached).
         rows: rows written per artifact.
         paths: artifact paths written.
@@ -448,6 +453,9 @@ def _manifest(ctx: StageContext) -> dict[str, Any]:
             man["hash_memo"] = old.get("hash_memo", {})
         ctx.hash_memo = man["hash_memo"]
         ctx.memo["manifest"] = man
+        if ctx.out is not None:
+            ctx.out.mkdir(parents=True, exist_ok=True)
+            save_config(ctx.cfg, ctx.out / "config.yaml")
     return ctx.memo["manifest"]
 
 
@@ -517,6 +525,10 @@ def run_stage(ctx: StageContext, name: str, force: bool = False) -> StageRecord:
         man["stages"][name] = {**man["stages"][name], "action": "cached"}
         _save_manifest(ctx)
         return StageRecord(ctx.scene_name, name, key, "cached", 0.0, 0.0, {}, ())
+    if not force and ctx.out is not None:
+        rec = _reuse_from_donor(ctx, st, key)
+        if rec is not None:
+            return rec
     t0 = time.perf_counter()
     try:
         with PeakMemory() as mem:
@@ -535,6 +547,34 @@ def run_stage(ctx: StageContext, name: str, force: bool = False) -> StageRecord:
     _write_timings(ctx)
     _save_manifest(ctx)
     return StageRecord(ctx.scene_name, name, key, "ran", seconds, mem.peak_mb, rows, tuple(paths))
+
+
+def _reuse_from_donor(ctx: StageContext, st: Stage, key: str) -> StageRecord | None:
+    """Copy a stage's outputs from a donor folder whose same stage finished with the same key."""
+    man = _manifest(ctx)
+    for donor in ctx.donors:
+        dm = A.read_manifest(donor)
+        entry = (dm or {}).get("stages", {}).get(st.name, {})
+        if entry.get("key") != key or entry.get("status") != "done":
+            continue
+        if not all(A.artifact_has_stage(donor, n, st.name, key) for n in st.writes):
+            continue
+        keys = stage_keys(ctx)
+        paths = []
+        for n in st.writes:
+            old = A.read_meta(A.artifact_path(donor, n)) or {}
+            stages = {s: k for s, k in old.get("stages", {}).items() if keys.get(s) == k}
+            meta = {"config_hash": man["config_hash"], "input_hashes": man["input_hashes"], "stages": stages}
+            paths.append(str(A.copy_artifact(donor, ctx.out, n, meta)))
+            ctx.frames.pop(n, None)
+        man["stages"][st.name] = {"status": "done", "key": key, "action": "reused", "seconds": 0.0, "peak_rss_mb": 0.0,
+                                  "rows": entry.get("rows", {}), "reused_from": str(donor)}  # fmt: skip
+        if st.name == "load":
+            man["n_gaussians"], man["n_views"] = dm.get("n_gaussians", 0), dm.get("n_views", 0)
+        _write_timings(ctx)
+        _save_manifest(ctx)
+        return StageRecord(ctx.scene_name, st.name, key, "reused", 0.0, 0.0, dict(entry.get("rows", {})), tuple(paths))
+    return None
 
 
 def one_line(e: BaseException) -> str:
@@ -586,9 +626,12 @@ def make_context(
     dataset: str | None = None,
     variant: str = "default",
     stages: Sequence[str] = STAGE_NAMES,
+    donors: Sequence[str | Path] = (),
 ) -> StageContext:
-    """A fresh :class:`StageContext` for one scene (``stages``: the stages this run plans)."""
+    """A fresh :class:`StageContext` for one scene (``stages``: the stages this run plans;
+    ``donors``: folders of the same scene under other configs whose matching stages are reused)."""
     ctx = StageContext(inputs, cfg, None if out is None else Path(out), dataset or inputs.ref.dataset, variant)
+    ctx.donors = tuple(Path(d) for d in donors)
     ctx.memo["planned"] = tuple(stages)
     return ctx
 
@@ -641,3 +684,38 @@ def process_scene(
     ctx = make_context(inputs, cfg, out, dataset=dataset, variant=variant, stages=names)
     records = tuple(run_stage(ctx, n, force=force) for n in names)
     return SceneResult(records, dict(ctx.frames), ctx.outputs(), dict(_manifest(ctx)))
+
+
+def export_annotations(ctx: StageContext, folder: str | Path | None = None, top_k: int = 3) -> dict[str, str]:
+    """Write a scene's annotations for other tools: the graph as 3DSSG JSON and a labelled PLY.
+
+    ``relationships.json``: the predicted graph in the 3DSSG layout (objects with their best class
+    among the 160 3DSSG class names by cosine with the cluster features, relationships with their
+    best predicate; scores beside them, see :func:`relags.artifacts.scene_graph_json`).
+    ``levels.ply``: the input Gaussians with int32 properties ``level_1..L`` (cluster ids, −1 =
+    pruned) appended.
+
+    Args:
+        ctx: a context whose graph stage has run (in this process or into ``ctx.out``).
+        folder: destination (default ``ctx.out / "annotations"``).
+        top_k: classes kept per cluster.
+
+    Returns:
+        ``{"relationships": path, "levels": path}``.
+    """
+    from dataclasses import replace
+
+    from relags.datasets.vocab import classes160
+    from relags.io import write_gaussians
+
+    folder = Path(folder) if folder is not None else Path(ctx.out) / "annotations"
+    clusters, edges, g = ctx.frame("clusters"), ctx.frame("edges"), ctx.frame("gaussians")
+    names = list(classes160())
+    emb = _encoder(ctx, "text").encode(names)
+    cn, cs = A.top_classes(np.stack(clusters["feature"].to_list()), emb, names, top_k)
+    rel = A.write_json_atomic(folder / "relationships.json", A.scene_graph_json(ctx.scene_name, clusters, edges, cn, cs))
+    scene = ctx.scene()
+    levels = {c: g[c].to_numpy(np.int32) for c in g.columns if c.startswith("level_")}
+    ply = folder / "levels.ply"
+    write_gaussians(replace(scene, extra={**dict(scene.extra), **levels}), ply)
+    return {"relationships": str(rel), "levels": str(ply)}

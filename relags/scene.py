@@ -22,7 +22,7 @@ def _check(cond: bool, msg: str) -> None:
 
 
 def _shape(a: np.ndarray) -> str:
-    return "(" + ", ".join(str(s) for s in a.shape) + ")"
+    return str(tuple(int(s) for s in a.shape))  # "(5,)" for one axis, like numpy
 
 
 @dataclass(frozen=True, eq=False)

@@ -10,6 +10,7 @@ Ranking ties are pessimistic by default (rank = number of scores >= the item's o
 :mod:`relags.eval._rank`.
 """
 
+from relags.eval.benchmarks import evaluate_scene
 from relags.eval.masks import category_mask, lerf_average, mask_iou, polygon_mask
 from relags.eval.matching import Matching, match_gt_to_clusters
 from relags.eval.recall import object_recall, predicate_recall, scan_mean, triplet_recall
@@ -19,6 +20,7 @@ from relags.eval.semantic import nearest_labels, predict_classes, scannet_scene_
 __all__ = [
     "Matching",
     "category_mask",
+    "evaluate_scene",
     "gaussians_to_vertices",
     "lerf_average",
     "mask_iou",

@@ -4,7 +4,8 @@ Each GT object is matched to the cluster, at ANY level, whose oriented bounding 
 highest IoU with the GT object's box (the paper's 3DSSG protocol). Several GT objects may match
 the same cluster. A GT object whose best IoU is 0 (or below ``min_iou``) is unmatched: its score
 row becomes NaN and it counts as a miss. Equal IoUs resolve to the first cluster in the order
-given (levels ascending, then cluster id).
+given; :func:`relags.eval.benchmarks.evaluate_scene` passes the top level first, so a cluster that
+is identical at several levels matches at the top level, where the inter-object edges are.
 
 The IoU and box fitting are :func:`relags.graph.geometry.obb_iou` and ``fit_obb`` (PCA boxes with
 half-extents); tests may pass any ``iou_fn`` (e.g. an axis-aligned IoU).
@@ -38,10 +39,12 @@ class Matching:
         return self.cluster >= 0
 
 
-def _default_iou() -> Callable:
-    from relags.graph.geometry import obb_iou
+def _iou_matrix(gt_boxes: Sequence, cluster_boxes: Sequence, iou_fn: Callable | None) -> np.ndarray:
+    if iou_fn is None:
+        from relags.graph.geometry import obb_iou_matrix
 
-    return obb_iou
+        return obb_iou_matrix(gt_boxes, cluster_boxes)
+    return np.array([[float(iou_fn(g, c)) for c in cluster_boxes] for g in gt_boxes]).reshape(len(gt_boxes), -1)
 
 
 def match_gt_to_clusters(
@@ -59,13 +62,13 @@ def match_gt_to_clusters(
         cluster_boxes: K boxes of the clusters of all levels, flattened.
         cluster_level: (K,) level of each cluster box.
         cluster_id: (K,) cluster id within its level.
-        iou_fn: ``iou_fn(a, b) -> float``; default :func:`relags.graph.geometry.obb_iou`.
+        iou_fn: ``iou_fn(a, b) -> float``; default :func:`relags.graph.geometry.obb_iou` (via
+            ``obb_iou_matrix``, which skips pairs whose bounding spheres are disjoint).
         min_iou: matches with IoU <= this are dropped (0: any overlap matches).
 
     Returns:
         :class:`Matching`.
     """
-    iou_fn = iou_fn or _default_iou()
     lv = np.asarray(cluster_level, np.int64)
     cid = np.asarray(cluster_id, np.int64)
     if lv.shape != (len(cluster_boxes),) or cid.shape != lv.shape:
@@ -74,13 +77,12 @@ def match_gt_to_clusters(
     level = np.full(g, -1, np.int64)
     cluster = np.full(g, -1, np.int64)
     best = np.zeros(g, np.float64)
-    for i, gb in enumerate(gt_boxes):
-        if not cluster_boxes:
-            break
-        ious = np.array([float(iou_fn(gb, cb)) for cb in cluster_boxes])
-        j = int(np.argmax(ious))  # first maximum
-        if ious[j] > min_iou:
-            level[i], cluster[i], best[i] = lv[j], cid[j], ious[j]
+    if g == 0 or len(cluster_boxes) == 0:
+        return Matching(level, cluster, best)
+    ious = _iou_matrix(gt_boxes, cluster_boxes, iou_fn)  # [G, K]
+    j = np.argmax(ious, axis=1)  # first maximum
+    ok = ious[np.arange(g), j] > min_iou
+    level[ok], cluster[ok], best[ok] = lv[j[ok]], cid[j[ok]], ious[np.arange(g), j][ok]
     return Matching(level, cluster, best)
 
 

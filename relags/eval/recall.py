@@ -124,8 +124,9 @@ def triplet_recall(
     """Triplet Recall@p% of one scan.
 
     Args:
-        scores: (E, P) score of every candidate (edge, predicate); the candidate set is all E·P
-            of them (E = the scan's candidate edges, GT-matched or not).
+        scores: (E, P) score of every candidate (edge, predicate); the candidate set is every
+            finite entry (E = the scan's predicted edges, GT-matched or not). A NaN row stands
+            for GT triplets that have no predicted edge: they are misses and not candidates.
         gt: per edge, its GT predicate set (E entries; empty for edges without GT).
         percents: the p values, in percent.
         none_index: when given, that predicate column is dropped from both candidates and GT
@@ -133,7 +134,7 @@ def triplet_recall(
         ties: tie rule, see :mod:`relags.eval._rank`.
 
     Returns:
-        ``{p: fraction of GT triplets ranked within the top ceil(p/100 · #candidates)}``; NaN
+        ``{p: fraction of GT triplets ranked within the top ceil(p/100 · #finite candidates)}``; NaN
         without GT triplets.
     """
     s = _check_scores(scores, "scores")
@@ -150,7 +151,7 @@ def triplet_recall(
     remap[cols] = np.arange(cols.size)
     ranks = flat_rank(sub.ravel(), ties).reshape(sub.shape)
     gt_rank = ranks[e_idx, remap[p_idx]]
-    n = sub.size
+    n = int(np.isfinite(sub).sum())  # NaN rows (GT triplets without a predicted edge) are not candidates
     return {p: float(np.mean(gt_rank <= max(1, math.ceil(p / 100.0 * n)))) for p in percents}
 
 

@@ -114,12 +114,43 @@ def _orient(axes: np.ndarray) -> np.ndarray:
     return a
 
 
-def fit_obb(points: np.ndarray, sor_neighbors: int = 20, sor_std: float = 2.0, max_points: int = 20000) -> OBB:
+def _refine_in_plane(x: np.ndarray, axes: np.ndarray) -> np.ndarray:
+    """Rotate the two largest PCA axes about the third to the minimum-area rectangle of the
+    projected points (rotating calipers over the 2D convex hull's edge directions); in-plane axes
+    ordered by decreasing extent. Fixes PCA's arbitrary in-plane axes for square footprints."""
+    uv = x @ axes[:, :2]
+    try:
+        from scipy.spatial import ConvexHull, QhullError
+
+        hull = uv[ConvexHull(uv).vertices]
+    except (QhullError, ValueError):
+        return axes
+    edges = np.roll(hull, -1, axis=0) - hull
+    ang = np.unique(np.mod(np.arctan2(edges[:, 1], edges[:, 0]), np.pi / 2))
+    c, s = np.cos(ang), np.sin(ang)
+    u = hull @ np.stack([c, s])  # (H, A) coordinates along each candidate direction
+    v = hull @ np.stack([-s, c])
+    area = (u.max(0) - u.min(0)) * (v.max(0) - v.min(0))
+    pca_area = np.ptp(uv[:, 0]) * np.ptp(uv[:, 1])
+    k = int(np.argmin(area))
+    if area[k] >= pca_area * (1 - 1e-9):
+        return axes
+    a0 = axes[:, 0] * c[k] + axes[:, 1] * s[k]
+    a1 = -axes[:, 0] * s[k] + axes[:, 1] * c[k]
+    if (v[:, k].max() - v[:, k].min()) > (u[:, k].max() - u[:, k].min()):
+        a0, a1 = a1, a0
+    return np.stack([a0, a1, axes[:, 2]], axis=1)
+
+
+def fit_obb(points: np.ndarray, sor_neighbors: int = 20, sor_std: float = 2.0, max_points: int = 20000, refine: bool = True) -> OBB:
     """PCA-oriented bounding box of a point set, after statistical outlier removal.
 
     Points are centred, outliers removed (:func:`statistical_outlier_mask`), the axes are the
-    eigenvectors of the covariance in decreasing eigenvalue order (signs fixed by :func:`_orient`),
-    and the box is the tight min/max extent along those axes. Sets larger than ``max_points`` are
+    eigenvectors of the covariance in decreasing eigenvalue order, and the box is the tight min/max
+    extent along those axes. Ours (``refine=True``): the two largest axes are then rotated about the
+    third to the minimum-area rectangle of the projected points (pure PCA — Open3D's and the
+    reference's — tilts boxes of square footprints by 45°, inflating them by √2); signs are fixed by
+    :func:`_orient`. Sets larger than ``max_points`` are
     subsampled deterministically (every k-th point) first.
 
     Args:
@@ -127,6 +158,7 @@ def fit_obb(points: np.ndarray, sor_neighbors: int = 20, sor_std: float = 2.0, m
         sor_neighbors: SOR neighbours (0 disables SOR).
         sor_std: SOR standard-deviation ratio.
         max_points: subsampling cap.
+        refine: minimum-area in-plane refinement of the PCA axes.
 
     Returns:
         The box; half extents floored at :data:`MIN_HALF_EXTENT`.
@@ -145,7 +177,10 @@ def fit_obb(points: np.ndarray, sor_neighbors: int = 20, sor_std: float = 2.0, m
     x = pts - mean
     if len(pts) >= 2:
         w, v = np.linalg.eigh(x.T @ x / len(pts))
-        axes = _orient(v[:, np.argsort(w)[::-1]])
+        axes = v[:, np.argsort(w)[::-1]]
+        if refine:
+            axes = _refine_in_plane(x, axes)
+        axes = _orient(axes)
     else:
         axes = np.eye(3)
     local = x @ axes

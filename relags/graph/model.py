@@ -227,7 +227,10 @@ def export_onnx(model: RelationGNN, path, example_nodes: int = 7, example_edges:
     M = torch.export.Dim("M", min=2)
     E = torch.export.Dim("E", min=2)
     shapes = {"node_feat": {0: M}, "node_geom": {0: M}, "edge_index": {1: E}, "edge_geom": {0: E}}
-    with torch.no_grad():
+    import warnings
+
+    with torch.no_grad(), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
         prog = torch.onnx.export(
             model, args, dynamo=True, opset_version=18, dynamic_shapes=shapes,
             input_names=["node_feat", "node_geom", "edge_index", "edge_geom"], output_names=["edge_embedding"],

@@ -83,6 +83,22 @@ def join_isolated(edges, weights, points: Float[np.ndarray, "N D"], n: int, sqdi
     return all_e[first], all_w[first]
 
 
+def split_disconnected(comp: Int[np.ndarray, "N"], edges: Int[np.ndarray, "E 2"], n: int) -> np.ndarray:
+    """Split every component into its connected pieces over the edges inside it.
+
+    ``cp_d0_dist`` only separates vertices by cutting edges: parts of one component that no edge
+    joins (separate objects in a disconnected KNN graph) stay one component when a split activates
+    no edge (seen with pycut-pursuit 0.1.3). Components are therefore refined by connectivity.
+    """
+    from scipy.sparse.csgraph import connected_components
+
+    same = comp[edges[:, 0]] == comp[edges[:, 1]]
+    e = edges[same]
+    A = sp.coo_matrix((np.ones(e.shape[0], np.int8), (e[:, 0], e[:, 1])), shape=(n, n))
+    _, cc = connected_components(A, directed=False)
+    return cc.astype(np.int64)
+
+
 def cut_pursuit_features(
     means: Float[np.ndarray, "N 3"], rgb: Float[np.ndarray, "N 3"], normals: Float[np.ndarray, "N 3"]
 ) -> Float[np.ndarray, "N 9"]:
@@ -123,7 +139,7 @@ def superpoints(
         return np.zeros(0, np.int32)
     e = np.ascontiguousarray(edges, dtype=np.uint32).reshape(-1, 2)
     w = np.asarray(weights, np.float32)
-    if e.shape[0] == 0:  # no graph at all: every vertex alone, then merged by min_comp is impossible
+    if e.shape[0] == 0:  # a single vertex, or a caller that skipped join_isolated: nothing to cut
         return np.arange(n, dtype=np.int32)
     first_edge, adj, reindex = edge_list_to_forward_star(n, e)
     w_fs = np.empty_like(w)
@@ -145,7 +161,7 @@ def superpoints(
         verbose=False,
         max_num_threads=nthreads,
     )
-    comp = np.asarray(out[0]).astype(np.int64)
+    comp = split_disconnected(np.asarray(out[0]).astype(np.int64), edges, n)
     _, first, inv = np.unique(comp, return_index=True, return_inverse=True)
     rank = np.empty(first.size, np.int64)
     rank[np.argsort(first, kind="stable")] = np.arange(first.size)

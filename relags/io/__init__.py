@@ -12,12 +12,45 @@ the problem; every writer writes to a temporary file and renames it, so no half-
 ever left behind.
 """
 
+from relags.io.cameras import (
+    camera_format,
+    read_cameras,
+    read_cameras_json,
+    read_transforms_json,
+    write_cameras_json,
+    write_transforms_json,
+)
+from relags.io.colmap import read_colmap, read_colmap_points, write_colmap_binary, write_colmap_text
+from relags.io.describe import describe
 from relags.io.gaussians import read_gaussians, write_gaussians
+from relags.io.language import (
+    LanguageFeatures,
+    list_feature_names,
+    load_view,
+    read_language_features,
+    write_language_features,
+)
 from relags.io.points import PointCloud, read_points_ply, write_points_ply
 
 __all__ = [
     "read_gaussians",
     "write_gaussians",
+    "read_cameras",
+    "camera_format",
+    "read_cameras_json",
+    "write_cameras_json",
+    "read_transforms_json",
+    "write_transforms_json",
+    "read_colmap",
+    "read_colmap_points",
+    "write_colmap_text",
+    "write_colmap_binary",
+    "LanguageFeatures",
+    "read_language_features",
+    "write_language_features",
+    "list_feature_names",
+    "load_view",
+    "describe",
     "PointCloud",
     "read_points_ply",
     "write_points_ply",

@@ -10,7 +10,7 @@ import contextlib
 import os
 import tempfile
 from pathlib import Path
-from typing import IO, Iterator
+from typing import IO, Callable, Iterator
 
 
 @contextlib.contextmanager
@@ -40,7 +40,7 @@ def atomic_write(path: str | Path, mode: str = "wb") -> Iterator[IO]:
         raise
 
 
-def atomic_write_many(writers: dict[Path, "callable"]) -> None:
+def atomic_write_many(writers: dict[Path, Callable[[IO[bytes]], object]]) -> None:
     """Write several files so that either all of them are replaced or none is.
 
     Args:

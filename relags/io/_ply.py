@@ -187,7 +187,8 @@ def _read_binary(path: Path, hdr: PlyHeader, idx: int) -> np.ndarray:
     offset = hdr.header_bytes
     for e in hdr.elements[:idx]:
         if e.has_lists:
-            raise PlyError(path, f"PLY element {e.name!r} before '{hdr.elements[idx].name}' has list properties; cannot locate the data")
+            where = hdr.elements[idx].name
+            raise PlyError(path, f"PLY element {e.name!r} before {where!r} has list properties; cannot locate the data")
         offset += e.count * e.dtype(order).itemsize
     el = hdr.elements[idx]
     dt = el.dtype(order)
@@ -227,27 +228,23 @@ def _read_ascii(path: Path, hdr: PlyHeader, idx: int) -> np.ndarray:
         lines = list(itertools.islice(f, skip, skip + el.count))
     if len(lines) < el.count:
         raise PlyError(path, f"PLY file ended after {len(lines)} of {el.count} {el.name} lines: truncated")
-    rows = [ln.split() for ln in lines]
-    lens = np.fromiter((len(r) for r in rows), dtype=np.int64, count=len(rows))
-    bad = np.flatnonzero(lens != nprop)
-    if bad.size:
-        i = int(bad[0])
-        raise PlyError(path, f"ASCII {el.name} line {i} has {lens[i]} values, expected {nprop}")
-    table = np.array(rows, dtype=object).reshape(el.count, nprop) if el.count else np.empty((0, nprop), object)
+    try:
+        # Every PLY scalar type (at most 32-bit integers) is exact in float64.
+        table = np.loadtxt(lines, dtype=np.float64, ndmin=2, comments=None) if el.count else np.empty((0, nprop))
+    except ValueError as e:
+        raise PlyError(path, f"ASCII {el.name} data is malformed: {str(e).split(';')[0]}") from None
+    if table.shape[1] != nprop:
+        raise PlyError(path, f"ASCII {el.name} lines have {table.shape[1]} values, expected {nprop}")
     out = np.empty(el.count, dtype=el.dtype("="))
     for j, (n, t) in enumerate(el.props):
-        col = table[:, j].astype(str)
-        try:
-            if t.startswith("f"):
-                out[n] = col.astype(np.float64)
-            else:
-                v = col.astype(np.int64)
-                info = np.iinfo(t)
-                if v.size and (v.min() < info.min or v.max() > info.max):
-                    raise ValueError
-                out[n] = v
-        except ValueError:
-            raise PlyError(path, f"ASCII {el.name} property {n!r} has a value that is not a valid {t}") from None
+        col = table[:, j]
+        if t[0] in "iu":
+            info = np.iinfo(t)
+            ok = np.isfinite(col) & (col == np.floor(col)) & (col >= info.min) & (col <= info.max)
+            if not ok.all():
+                i = int(np.argmin(ok))
+                raise PlyError(path, f"ASCII {el.name} property {n!r} has a value that is not a valid {t} (line {i})")
+        out[n] = col
     return out
 
 
@@ -296,4 +293,4 @@ def write_element(
     body = np.ascontiguousarray(data.astype(np.dtype(le), copy=False))
     with atomic_write(path) as f:
         f.write(header)
-        f.write(body.tobytes())
+        f.write(body.data.cast("B"))  # no second copy of the data

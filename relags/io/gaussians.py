@@ -79,21 +79,21 @@ def _normalize(q: np.ndarray) -> np.ndarray:
 
 
 def _columns(data: np.ndarray, names: list[str]) -> np.ndarray:
-    """(N, len(names)) float32 stack of structured-array fields."""
-    out = np.empty((data.shape[0], len(names)), np.float32)
+    """(len(names), N) float32 stack of structured-array fields (one contiguous row per field:
+    filling rows is several times faster than filling the columns of an (N, P) table)."""
+    out = np.empty((len(names), data.shape[0]), np.float32)
     for j, n in enumerate(names):
-        out[:, j] = data[n]
+        out[j] = data[n]
     return out
 
 
-def _require_finite(path: Path, arr: np.ndarray, names: list[str]) -> None:
-    bad = ~np.isfinite(arr)
-    if bad.any():
-        rows, cols = np.nonzero(bad)
-        col = np.bincount(cols, minlength=len(names))
-        j = int(np.argmax(col))
-        first = int(rows[cols == j].min())
-        raise PlyError(path, f"property {names[j]!r} has {int(col[j])} NaN/inf values (first at vertex {first})")
+def _require_finite(path: Path, cols: np.ndarray, names: list[str]) -> None:
+    """Raise naming the first property (in ``names`` order) of ``cols`` (P, N) with NaN/inf values."""
+    finite = np.isfinite(cols).all(axis=1)
+    if not finite.all():
+        j = int(np.argmin(finite))
+        bad = np.flatnonzero(~np.isfinite(cols[j]))
+        raise PlyError(path, f"property {names[j]!r} has {bad.size} NaN/inf values (first at vertex {int(bad[0])})")
 
 
 def _sh_layout(path: Path, names: tuple[str, ...]) -> int:
@@ -137,17 +137,17 @@ def read_gaussians(path: str | Path) -> GaussianScene:
     normal_names = ["nx", "ny", "nz"] if {"nx", "ny", "nz"} <= has else []
     core = ["x", "y", "z", "f_dc_0", "f_dc_1", "f_dc_2", *rest, "opacity"]
     core += [f"scale_{i}" for i in range(ns)] + [f"rot_{i}" for i in range(4)] + normal_names
-    table = _columns(data, core)  # [N, P]
-    _require_finite(path, table, core)
+    cols = _columns(data, core)  # [P, N]
+    _require_finite(path, cols, core)
     n = data.shape[0]
-    means = np.ascontiguousarray(table[:, 0:3])
-    dc = table[:, 3:6]
-    rest_t = table[:, 6 : 6 + len(rest)].reshape(n, 3, k - 1).transpose(0, 2, 1)  # [N, K-1, 3]
-    sh = np.ascontiguousarray(np.concatenate([dc[:, None, :], rest_t], axis=1))
+    means = np.ascontiguousarray(cols[0:3].T)
+    sh = np.empty((n, k, 3), np.float32)
+    sh[:, 0, :] = cols[3:6].T
+    sh[:, 1:, :] = cols[6 : 6 + len(rest)].reshape(3, k - 1, n).transpose(2, 1, 0)  # [3, K-1, N] -> [N, K-1, 3]
     c = 6 + len(rest)
-    raw_op = np.ascontiguousarray(table[:, c])
-    raw_sc = np.ascontiguousarray(table[:, c + 1 : c + 1 + ns])
-    raw_q = np.ascontiguousarray(table[:, c + 1 + ns : c + 5 + ns])
+    raw_op = cols[c].copy()
+    raw_sc = np.ascontiguousarray(cols[c + 1 : c + 1 + ns].T)
+    raw_q = np.ascontiguousarray(cols[c + 1 + ns : c + 5 + ns].T)
     norms = np.linalg.norm(raw_q.astype(np.float64), axis=1)
     zero = np.flatnonzero(norms == 0)
     if zero.size:
@@ -156,7 +156,8 @@ def read_gaussians(path: str | Path) -> GaussianScene:
     if not np.isfinite(scales).all():
         first = int(np.flatnonzero(~np.isfinite(scales).all(axis=1))[0])
         raise PlyError(path, f"scale_* too large: exp overflows float32 (first at vertex {first})")
-    normals = np.ascontiguousarray(table[:, c + 5 + ns :]) if normal_names else None
+    normals = np.ascontiguousarray(cols[c + 5 + ns :].T) if normal_names else None
+    del cols
     used = set(core)
     extra = {nm: np.ascontiguousarray(data[nm]) for nm in names if nm not in used}
     scene = GaussianScene(
@@ -181,7 +182,7 @@ def _stored(scene: GaussianScene) -> dict[str, np.ndarray]:
     same = raw is not None and raw.opacity.shape[0] == scene.n
     op = raw.opacity if same and np.array_equal(_sigmoid(raw.opacity), scene.opacities) else _logit(scene.opacities)
     sc = raw.scales if same and np.array_equal(_exp(raw.scales), scene.scales) else _log(scene.scales)
-    q = raw.quats if same and np.array_equal(_normalize(raw.quats), scene.quats) else np.asarray(scene.quats, np.float32)
+    q = raw.quats if same and np.array_equal(_normalize(raw.quats), scene.quats) else scene.quats
     cols: dict[str, np.ndarray] = {"x": scene.means[:, 0], "y": scene.means[:, 1], "z": scene.means[:, 2]}
     if scene.normals is not None:
         cols.update(nx=scene.normals[:, 0], ny=scene.normals[:, 1], nz=scene.normals[:, 2])
@@ -214,17 +215,15 @@ def write_gaussians(scene: GaussianScene, path: str | Path) -> None:
     """
     cols = _stored(scene)
     raw = _RAW.get(scene)
-    order = list(cols)
+    dtypes = {n: a.dtype.str[1:] for n, a in cols.items()}
     comments: tuple[str, ...] = ()
     if raw is not None and {n for n, _ in raw.layout} == set(cols):
-        order = [n for n, _ in raw.layout]
+        # Same properties as the file it came from: keep its order, comments and (float vs
+        # float, int vs int) its storage types, e.g. a double x stays double.
         comments = raw.comments
-    dtypes = {n: cols[n].dtype.str[1:] for n in order}
-    if raw is not None and order == [n for n, _ in raw.layout]:
-        dtypes = {n: code if code.startswith("f") == cols[n].dtype.str[1:].startswith("f") else dtypes[n]
-                  for n, code in raw.layout}  # fmt: skip
-    data = np.empty(scene.n, dtype=np.dtype([(n, "<" + dtypes[n]) for n in order]))
-    for n in order:
+        dtypes = {n: code if (code[0] == "f") == (dtypes[n][0] == "f") else dtypes[n] for n, code in raw.layout}
+    data = np.empty(scene.n, dtype=np.dtype([(n, "<" + code) for n, code in dtypes.items()]))
+    for n in dtypes:
         data[n] = cols[n]
     write_element(path, data, "vertex", comments)
     log.debug("wrote %d %s Gaussians to %s", scene.n, scene.kind, path)

@@ -66,7 +66,8 @@ def read_points_ply(path: str | Path) -> PointCloud:
     xyz = np.stack([data["x"], data["y"], data["z"]], axis=1).astype(np.float64)
     bad = ~np.isfinite(xyz).all(axis=1)
     if bad.any():
-        raise PlyError(path, f"{int(bad.sum())} vertices have NaN/inf positions (first at vertex {int(np.argmax(bad))})")
+        first = int(np.argmax(bad))
+        raise PlyError(path, f"{int(bad.sum())} vertices have NaN/inf positions (first at vertex {first})")
     rgb = ("red", "green", "blue")
     colors = None
     if all(n in names for n in rgb):

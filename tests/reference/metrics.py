@@ -45,7 +45,7 @@ def triplet_recall_ref(scores, gt, percents, none_index=None, ties="pessimistic"
         (e, p, scores[e][p])
         for e in range(len(scores))
         for p in range(len(scores[e]))
-        if p != none_index
+        if p != none_index and math.isfinite(scores[e][p])
     ]
     gts = [(e, p) for e, preds in enumerate(gt) for p in sorted(set(preds)) if p != none_index]
     out = {}
@@ -54,6 +54,9 @@ def triplet_recall_ref(scores, gt, percents, none_index=None, ties="pessimistic"
         hits = []
         for e, p in gts:
             s = scores[e][p]
+            if not math.isfinite(s):
+                hits.append(False)
+                continue
             if ties == "pessimistic":
                 r = sum(1 for c in cands if c[2] >= s)
             else:

@@ -1,0 +1,126 @@
+"""Rasteriser benchmark: ms per view (colour only, max-weight only), footprint evaluations per second,
+peak RSS, and the speed ratio against the straightforward vectorised torch path on the CPU
+(``device="torch-cpu"``: dense [tiles, chunk, 256] tensors, no per-row spans or per-pixel skipping),
+measured in the same run. Also ``max_contribution`` over many views, with RSS before and after.
+
+    NUMBA_NUM_THREADS=2 .venv/bin/python benchmarks/raster.py                  # 1M Gaussians, 1000×700, 200 views
+    NUMBA_NUM_THREADS=2 .venv/bin/python benchmarks/raster.py --n 200000 --views 20
+
+"Footprint evaluations" = Σ over Gaussians of the pixels in their footprint (the 3σ box, clipped to
+the image): the work a rasteriser without early termination would do. Timings are wall-clock medians.
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def rss_mib() -> float:
+    """Peak resident set size of this process so far (MiB)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def generated_scene(n: int, seed: int = 0):
+    """A trained-scene-like layout: 70 % on a unit sphere shell (objects), 30 % on a ground plane,
+    log-normal scales (median 6e-3), opacities sigmoid(N(0, 2)), SH degree 3."""
+    from relags.scene import GaussianScene
+
+    rng = np.random.default_rng(seed)
+    n_obj = int(0.7 * n)
+    d = rng.normal(size=(n_obj, 3))
+    obj = d / np.linalg.norm(d, axis=1, keepdims=True) * rng.uniform(0.97, 1.0, (n_obj, 1))
+    ground = np.c_[rng.uniform(-3, 3, (n - n_obj, 2)), np.full(n - n_obj, -1.0)]
+    means = np.r_[obj, ground].astype(np.float32)
+    scales = np.exp(rng.normal(np.log(6e-3), 0.6, (n, 3))).astype(np.float32)
+    q = rng.normal(size=(n, 4)).astype(np.float32)
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    opac = (1 / (1 + np.exp(-rng.normal(0, 2, n)))).astype(np.float32)
+    sh = (rng.normal(size=(n, 16, 3)) * np.r_[1.0, np.full(15, 0.2)][None, :, None]).astype(np.float32)
+    return GaussianScene(means, scales, q, opac, sh)
+
+
+def footprint_pixels(scene, cam) -> int:
+    from relags.render import project
+
+    pr = project(scene, cam)
+    r = pr.rect[pr.order].astype(np.int64)
+    return int(((r[:, 1] - r[:, 0] + 1) * (r[:, 3] - r[:, 2] + 1)).sum())
+
+
+def timed(fn, reps: int) -> float:
+    ts = []
+    for _ in range(reps):
+        t = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t)
+    return float(np.median(ts))
+
+
+def bench_view(name, scene, cam, reps, ref: bool):
+    from relags.render import rasterize
+
+    rasterize(scene, cam, color=True, max_weight=True)  # warm-up (numba cache load / compile)
+    t_col = timed(lambda: rasterize(scene, cam, color=True), reps)
+    t_mw = timed(lambda: rasterize(scene, cam, color=False, max_weight=True), reps)
+    fp = footprint_pixels(scene, cam)
+    line = (f"{name}: N={scene.n} {cam.width}x{cam.height}  colour {1e3 * t_col:.0f} ms  max-weight {1e3 * t_mw:.0f} ms"
+            f"  footprint evals {fp / 1e6:.1f} M = {fp / t_mw / 1e6:.0f} M/s (max-weight pass)")
+    print(line, flush=True)
+    if ref:
+        r_col = timed(lambda: rasterize(scene, cam, color=True, device="torch-cpu"), 1)
+        r_mw = timed(lambda: rasterize(scene, cam, color=False, max_weight=True, device="torch-cpu"), 1)
+        print(f"  vectorised torch-cpu reference: colour {1e3 * r_col:.0f} ms ({r_col / t_col:.1f}x slower), "
+              f"max-weight {1e3 * r_mw:.0f} ms ({r_mw / t_mw:.1f}x slower)   peak RSS {rss_mib():.0f} MiB", flush=True)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--n", type=int, default=1_000_000, help="generated Gaussians")
+    ap.add_argument("--width", type=int, default=1000)
+    ap.add_argument("--height", type=int, default=700)
+    ap.add_argument("--views", type=int, default=200, help="views for max_contribution")
+    ap.add_argument("--reps", type=int, default=3, help="repetitions per timing (median)")
+    ap.add_argument("--no-ref", action="store_true", help="skip the torch-cpu reference")
+    ap.add_argument("--garden", type=Path, default=Path(__file__).resolve().parents[2] / "shared/data/real/garden_sfm.npz")
+    args = ap.parse_args()
+
+    import numba
+    import torch
+
+    from relags.render import max_contribution
+    from relags.render.orbit import orbit_cameras
+
+    torch.set_num_threads(numba.get_num_threads())
+    print(f"numba threads {numba.get_num_threads()}, torch threads {torch.get_num_threads()}", flush=True)
+    scene = generated_scene(args.n)
+    cams = orbit_cameras(np.zeros(3), 3.2, args.views, args.width, args.height, 60.0, (10.0, 25.0, 40.0))
+    print(f"generated scene ready, peak RSS {rss_mib():.0f} MiB", flush=True)
+    bench_view("generated", scene, cams[0], args.reps, not args.no_ref)
+
+    t = time.perf_counter()
+    k = max(1, args.views // 10)
+    max_contribution(scene, cams[:k])
+    rss_k = rss_mib()
+    w = max_contribution(scene, cams)
+    total = time.perf_counter() - t - 0.0
+    print(f"max_contribution: {k} + {args.views} views in {total:.1f} s ({1e3 * total / (k + args.views):.0f} ms/view); "
+          f"peak RSS after {k} views {rss_k:.0f} MiB, after {k + args.views} more {rss_mib():.0f} MiB; "
+          f"kept at 5e-4: {(w > 5e-4).mean():.3f}", flush=True)
+
+    if args.garden.exists():
+        import sys
+
+        sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "render"))
+        from test_real_data import garden_scene
+
+        g, gcams, _ = garden_scene(args.garden)
+        bench_view("garden", g, gcams[0], args.reps, not args.no_ref)
+
+
+if __name__ == "__main__":
+    main()

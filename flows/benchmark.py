@@ -1,0 +1,416 @@
+"""The benchmark flow: dataset × scenes × variants on Dask, collected into one run folder.
+
+A variant is a named list of ``--set`` overrides (``flows/variants.yaml``). Every (scene, variant)
+gets its own artifact folder (``<out>/<dataset>/<scene>/`` for ``default``, else
+``<out>/variants/<variant>/<dataset>/<scene>/``) and runs as a chain of stage tasks; chains fan
+out over the Dask workers. The flow collects the records, isolates failures (one row per failed
+scene in ``failures.parquet`` with the stage and a one-line reason) and writes
+``<out>/runs/<run_id>/``: ``metrics.parquet`` and ``timings.parquet`` over all scenes,
+``failures.parquet`` and ``run.json``. The report is drawn from that folder (``relags report``).
+
+:func:`run_in_process` runs the same plan without Prefect or Dask (one scene after another through
+:func:`relags.pipeline.process_scene`'s stages) and collects it the same way.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Iterable, Mapping, Sequence
+
+import pandas as pd
+import yaml
+
+from flows.tasks import SceneSpec
+from relags import artifacts as A
+from relags.datasets.base import SceneRef, get_adapter
+from relags.errors import ConfigError, InputError
+from relags.pipeline import STAGE_NAMES, StageRecord, one_line, run_stage, stage_keys
+
+log = logging.getLogger(__name__)
+
+VARIANTS_FILE = Path(__file__).with_name("variants.yaml")
+
+
+def load_variants(path: str | Path | None = None) -> dict[str, tuple[str, ...]]:
+    """Variant name -> its ``stage.field=value`` overrides, from ``path`` (default flows/variants.yaml)."""
+    p = Path(path) if path else VARIANTS_FILE
+    try:
+        data = yaml.safe_load(p.read_text()) or {}
+    except OSError as e:
+        raise ConfigError(p, f"cannot read variants: {e.strerror}") from None
+    variants = data.get("variants", data)
+    if not isinstance(variants, dict) or not all(isinstance(v, (list, type(None))) for v in variants.values()):
+        raise ConfigError(p, "variants must map names to lists of stage.field=value overrides")
+    return {str(k): tuple(str(x) for x in (v or ())) for k, v in variants.items()}
+
+
+def variant_groups(path: str | Path | None = None) -> dict[str, list[str]]:
+    """Named groups of variants (``groups:`` in the variants file), e.g. ``ablations``."""
+    p = Path(path) if path else VARIANTS_FILE
+    data = yaml.safe_load(p.read_text()) or {}
+    return {str(k): [str(x) for x in v] for k, v in (data.get("groups") or {}).items()}
+
+
+def resolve_variants(names: Sequence[str] | None, path: str | Path | None = None) -> dict[str, tuple[str, ...]]:
+    """The variants to run: names or group names; ``default`` alone when none given."""
+    known, groups = load_variants(path), variant_groups(path)
+    out: dict[str, tuple[str, ...]] = {}
+    for n in names or ["default"]:
+        for v in groups.get(n, [n]):
+            if v not in known:
+                raise ConfigError(path or VARIANTS_FILE, f"unknown variant {v!r} (known: {', '.join(known)})")
+            out[v] = known[v]
+    return out
+
+
+def scene_out(out: str | Path, dataset: str, scene: str, variant: str = "default") -> Path:
+    """The artifact folder of one (scene, variant)."""
+    base = Path(out) if variant == "default" else Path(out) / "variants" / variant
+    return base / dataset / scene
+
+
+def new_run_id() -> str:
+    return datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S")
+
+
+@dataclass(frozen=True)
+class Failure:
+    """One failed (scene, variant)."""
+
+    dataset: str
+    scene: str
+    variant: str
+    stage: str
+    error: str
+    reason: str
+
+
+@dataclass(frozen=True)
+class BenchmarkPlan:
+    """What one benchmark run will do.
+
+    Attributes:
+        run_id: the run's id (its folder under ``<out>/runs``).
+        out: output root.
+        dataset: dataset name.
+        root: dataset root.
+        specs: one SceneSpec per (scene, variant).
+        variants: the variants' overrides.
+        failures: scenes whose inputs could not even be listed (stage 'load').
+    """
+
+    run_id: str
+    out: Path
+    dataset: str
+    root: Path
+    specs: tuple[SceneSpec, ...]
+    variants: Mapping[str, tuple[str, ...]]
+    failures: tuple[Failure, ...] = ()
+
+    @property
+    def run_dir(self) -> Path:
+        return self.out / "runs" / self.run_id
+
+
+def build_plan(
+    dataset: str,
+    root: str | Path,
+    out: str | Path,
+    scenes: Sequence[str] | None = None,
+    variants: Mapping[str, tuple[str, ...]] | None = None,
+    config: str | None = None,
+    overrides: Sequence[str] = (),
+    stages: Sequence[str] | None = None,
+    run_id: str | None = None,
+) -> BenchmarkPlan:
+    """List the scenes and build one SceneSpec per (scene, variant).
+
+    Args:
+        dataset: adapter name (``relags.datasets.base.ADAPTERS``).
+        root: dataset root.
+        out: output root.
+        scenes: scene names (all when None).
+        variants: name -> overrides (``{"default": ()}`` when None).
+        config: YAML config path.
+        overrides: ``--set`` overrides applied before each variant's.
+        stages: stages to run (all; ``evaluate`` is dropped for scenes without ground truth).
+        run_id: the run's id (a UTC timestamp when None).
+    """
+    adapter = get_adapter(dataset)
+    variants = dict(variants or {"default": ()})
+    refs = adapter.list_scenes(Path(root), list(scenes) if scenes else None)
+    specs, failures = [], []
+    for ref in refs:
+        try:
+            inputs = adapter.load_inputs(ref)
+        except InputError as e:
+            failures += [Failure(dataset, ref.name, v, "load", type(e).__name__, one_line(e)) for v in variants]
+            continue
+        names = tuple(stages or STAGE_NAMES)
+        if not inputs.gt:
+            names = tuple(n for n in names if n != "evaluate")
+        donors: list[Path] = []
+        for v, ov in variants.items():
+            load_cfg = tuple(overrides) + tuple(ov)
+            d = scene_out(out, dataset, ref.name, v)
+            specs.append(SceneSpec(inputs, d, dataset, v, config, load_cfg, names, tuple(donors)))
+            donors.append(d)
+    for s in specs:  # fail fast on a bad override, before any work starts
+        s.config_obj()
+    return BenchmarkPlan(run_id or new_run_id(), Path(out), dataset, Path(root), tuple(specs), variants, tuple(failures))
+
+
+# --------------------------------------------------------------------------- collection
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """What a run did.
+
+    Attributes:
+        run_dir: the run folder.
+        records: stage records of the stages that finished.
+        failures: one per failed (scene, variant).
+        wall_s: wall time of the run (stages + orchestration).
+        n_specs: (scene, variant) pairs planned.
+    """
+
+    run_dir: Path
+    records: tuple[StageRecord, ...]
+    failures: tuple[Failure, ...]
+    wall_s: float
+    n_specs: int
+    info: Mapping[str, object] = field(default_factory=dict)
+
+    @property
+    def n_failed(self) -> int:
+        return len(self.failures)
+
+    @property
+    def stage_seconds(self) -> float:
+        return float(sum(r.seconds for r in self.records))
+
+
+def _read_many(specs: Iterable[SceneSpec], name: str, with_ids: bool) -> pd.DataFrame:
+    frames = []
+    for s in specs:
+        if (A.artifact_path(s.out, name)).exists():
+            df = A.read_artifact(s.out, name)
+            if with_ids:
+                df = df.assign(dataset=s.dataset, scene=s.scene, variant=s.variant)
+            frames.append(df)
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+
+def collect_run(plan: BenchmarkPlan, records: Sequence[StageRecord], failures: Sequence[Failure], wall_s: float, info: Mapping | None = None) -> RunSummary:
+    """Write ``<run_dir>/{metrics,timings,failures}.parquet`` and ``run.json``; return the summary.
+
+    ``metrics.parquet`` holds the metrics of every (scene, variant) that completed, sorted by
+    (variant, dataset, scene, task, metric, k); it depends only on the results, never on how or
+    where they were computed, so two runs of the same plan give the same bytes.
+    """
+    run_dir = plan.run_dir
+    run_dir.mkdir(parents=True, exist_ok=True)
+    failed = {(f.scene, f.variant) for f in failures}
+    ok = [s for s in plan.specs if (s.scene, s.variant) not in failed]
+    metrics = _read_many(ok, "metrics", with_ids=False)
+    cols = [c.name for c in A.SCHEMAS["metrics"]]
+    if metrics.empty:
+        metrics = pd.DataFrame({c: pd.Series(dtype="float64" if c in ("k", "value") else "object") for c in cols})
+    keys = ["variant", "dataset", "scene", "task", "metric", "k"]
+    metrics = metrics.sort_values(keys, kind="stable", na_position="first").reset_index(drop=True)[cols]
+    A.write_artifact(run_dir, "metrics", metrics, {"config_hashes": sorted(set(metrics["config_hash"]))})
+    timings = _read_many(plan.specs, "timings", with_ids=True)
+    tcols = [c.name for c in A.SCHEMAS["timings"]]
+    if timings.empty:
+        timings = pd.DataFrame({c: pd.Series(dtype="object") for c in tcols})
+    A.write_artifact(run_dir, "timings", timings[[c for c in tcols if c in timings.columns]], {})
+    frows = [{"run_id": plan.run_id, **f.__dict__} for f in failures]
+    fcols = [c.name for c in A.SCHEMAS["failures"]]
+    A.write_artifact(run_dir, "failures", pd.DataFrame(frows, columns=fcols).astype(str), {})
+    summary = RunSummary(run_dir, tuple(records), tuple(failures), wall_s, len(plan.specs), dict(info or {}))
+    ran = [r for r in records if r.action == "ran"]
+    A.write_json_atomic(
+        run_dir / "run.json",
+        {
+            "run_id": plan.run_id,
+            "dataset": plan.dataset,
+            "root": str(plan.root),
+            "out": str(plan.out),
+            "variants": {k: list(v) for k, v in plan.variants.items()},
+            "scenes": sorted({s.scene for s in plan.specs} | {f.scene for f in failures}),
+            "n_specs": len(plan.specs),
+            "n_failed": len(failures),
+            "stages_ran": len(ran),
+            "stages_cached": len(records) - len(ran),
+            "wall_s": wall_s,
+            "stage_seconds": summary.stage_seconds,
+            "overhead_s": wall_s - summary.stage_seconds,
+            "finished_at": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+            **dict(info or {}),
+        },
+    )
+    return summary
+
+
+# --------------------------------------------------------------------------- running
+
+
+def run_in_process(plan: BenchmarkPlan, force: bool = False, progress=None, export: bool = False) -> RunSummary:
+    """Run the plan here, one scene after another, without Prefect or Dask."""
+    from relags.pipeline import export_annotations
+
+    t0 = time.perf_counter()
+    records, failures = [], list(plan.failures)
+    for spec in plan.specs:
+        ctx = spec.context()
+        steps = list(spec.stages) + (["export"] if export else [])
+        for j, name in enumerate(steps):
+            try:
+                if name == "export":
+                    export_annotations(ctx)
+                else:
+                    records.append(run_stage(ctx, name, force=force))
+            except Exception as e:  # isolate: record and go on with the next scene
+                failures.append(Failure(spec.dataset, spec.scene, spec.variant, name, type(e).__name__, one_line(e)))
+                if progress:
+                    progress(spec, name, "failed", len(steps) - j)
+                break
+            if progress:
+                progress(spec, name, records[-1].action if name != "export" else "ran", 1)
+    return collect_run(plan, records, failures, time.perf_counter() - t0, {"executor": "in-process"})
+
+
+def _failure_of(spec: SceneSpec, futures) -> Failure | None:
+    for name, fut in zip((*spec.stages, "export"), futures):
+        state = fut.state
+        if state.is_completed():
+            continue
+        exc = fut.result(raise_on_failure=False) if state.is_failed() or state.is_crashed() else None
+        if isinstance(exc, BaseException):
+            return Failure(spec.dataset, spec.scene, spec.variant, name, type(exc).__name__, one_line(exc))
+        return Failure(spec.dataset, spec.scene, spec.variant, name, state.name, " ".join((state.message or state.name).split()))
+    return None
+
+
+def _producers(plan: BenchmarkPlan) -> dict[int, dict[str, int]]:
+    """spec index -> {stage: index of the earlier spec (same scene) that computes that stage with
+    the same cache key}: the stage then waits for it and reuses its outputs."""
+    first: dict[tuple[str, str, str], int] = {}
+    out: dict[int, dict[str, int]] = {}
+    for i, spec in enumerate(plan.specs):
+        keys = stage_keys(spec.context())
+        for st in spec.stages:
+            j = first.setdefault((spec.scene, st, keys[st]), i)
+            if j != i and st in plan.specs[j].stages:
+                out.setdefault(i, {})[st] = j
+    return out
+
+
+def _benchmark_body(plan: BenchmarkPlan, force: bool, progress, export: bool = False) -> tuple[list, list]:
+    from prefect.futures import as_completed
+
+    from flows.scene_flow import submit_scene
+    from flows.tasks import export_task
+
+    producers = _producers(plan)
+    chains: dict[int, list] = {}
+    for i, spec in enumerate(plan.specs):
+        after = {st: [chains[j][spec.stages.index(st)]] for st, j in producers.get(i, {}).items()}
+        chains[i] = submit_scene(spec, force, after)
+    if export:
+        for i, fs in chains.items():
+            fs.append(export_task.submit(plan.specs[i], wait_for=fs[-1:]))
+    owner = {id(f): i for i, fs in chains.items() for f in fs}
+    for fut in as_completed([f for fs in chains.values() for f in fs]):
+        if progress:
+            progress(plan.specs[owner[id(fut)]], None, None, 1)
+    records, failures = [], list(plan.failures)
+    for i, futures in chains.items():
+        fail = _failure_of(plan.specs[i], futures)
+        if fail:
+            failures.append(fail)
+        records += [r for f in futures if f.state.is_completed() and isinstance(r := f.result(), StageRecord)]
+    return records, failures
+
+
+def run_benchmark_flow(
+    plan: BenchmarkPlan, task_runner, force: bool = False, progress=None, info: Mapping | None = None, export: bool = False
+) -> RunSummary:
+    """Run the plan as the Prefect flow ``relags-benchmark`` (``relags-annotate`` with ``export``)
+    on ``task_runner`` and collect it."""
+    from prefect import flow
+
+    name = "relags-annotate" if export else "relags-benchmark"
+
+    @flow(name=name, task_runner=task_runner, log_prints=False, validate_parameters=False)
+    def relags_benchmark(plan: BenchmarkPlan, force: bool = False):
+        return _benchmark_body(plan, force, progress, export)
+
+    t0 = time.perf_counter()
+    records, failures = relags_benchmark(plan, force)
+    return collect_run(plan, records, failures, time.perf_counter() - t0, {"executor": "prefect-dask", **dict(info or {})})
+
+
+def summary_line(s: RunSummary) -> str:
+    ran = sum(r.action == "ran" for r in s.records)
+    text = f"{s.n_specs - s.n_failed}/{s.n_specs} scene runs complete, {ran} stages ran, {len(s.records) - ran} cached, {s.wall_s:.1f} s"
+    return text + (f"; {s.n_failed} failed (see {s.run_dir / 'failures.parquet'})" if s.n_failed else "")
+
+
+def dump_json(obj) -> str:
+    return json.dumps(obj, indent=2, default=str)
+
+
+def run_plan(
+    plan: BenchmarkPlan,
+    *,
+    workers: int | None = None,
+    address: str | None = None,
+    slurm: bool = False,
+    in_process: bool = False,
+    force: bool = False,
+    show_progress: bool = True,
+    echo=None,
+    export: bool = False,
+) -> RunSummary:
+    """Run a plan in-process or as the Prefect flow on a Dask cluster, with a progress bar.
+
+    Args:
+        plan: from :func:`build_plan`.
+        workers: local workers (one per core when None).
+        address: an existing Dask scheduler.
+        slurm: a dask-jobqueue SLURM cluster.
+        in_process: no Prefect, no Dask: one scene after another here.
+        force: recompute cached stages.
+        show_progress: draw the rich progress bar (stderr).
+        echo: ``echo(line)`` for status lines (the Dask dashboard address); logging when None.
+        export: also write each scene's annotations (the annotate flow).
+    """
+    from flows.progress import StageProgress
+    from flows.runner import dask_cluster, ensure_api_server, prefect_environment, task_runner
+
+    say = echo or log.info
+    total = sum(len(s.stages) + export for s in plan.specs)
+    if in_process:
+        with StageProgress(total, show_progress) as bar:
+            return run_in_process(plan, force, bar.tick, export)
+    prefect_environment()
+    api = ensure_api_server()
+    gpu = any(s.config_obj().render.device.startswith("cuda") for s in plan.specs)
+    with dask_cluster(workers, address, slurm, gpu=gpu) as info:
+        say(f"Dask dashboard: {info.dashboard or 'n/a'} (scheduler {info.address}, {info.workers or '?'} workers)")
+        with StageProgress(total, show_progress) as bar:
+            return run_benchmark_flow(
+                plan,
+                task_runner(info),
+                force,
+                bar.tick,
+                {"cluster": info.kind, "workers": info.workers, "dashboard": info.dashboard, "prefect_api": api},
+                export,
+            )

@@ -1,0 +1,47 @@
+"""``relags demo``: the small synthetic set, the benchmark with the ablation variants, the report.
+
+This is what ``make demo`` runs. The dataset is synthesised once (when ``ROOT/manifest.yaml`` is
+missing); the benchmark's artifacts are cached, so a second demo only redraws the report.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from flows.commands._common import INPROC_HELP, WORKERS_HELP
+
+DEFAULT_OUT = Path("demo_out")
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("demo")
+    def demo(
+        out: Path = typer.Option(DEFAULT_OUT, "--out", help="Output root (the dataset goes to OUT/data unless --root)."),
+        root: Optional[Path] = typer.Option(None, "--root", help="Synthetic dataset folder (default OUT/data)."),
+        scenes: int = typer.Option(2, "--scenes", help="Scenes to synthesise when the dataset is absent."),
+        size: str = typer.Option("tiny", "--size", help="Synthetic size when synthesising: tiny, small, medium, large."),
+        seed: int = typer.Option(0, "--seed", help="Synthetic seed."),
+        variants: str = typer.Option("ablations", "--variants", help="Variants or groups (flows/variants.yaml)."),
+        workers: Optional[int] = typer.Option(None, "--workers", help=WORKERS_HELP),
+        in_process: bool = typer.Option(False, "--in-process", help=INPROC_HELP),
+        progress: bool = typer.Option(True, "--progress/--no-progress", help="Show the progress bar."),
+    ) -> None:
+        """Synthesise a small dataset if absent, benchmark it with the ablations, print the report path."""
+        from flows.benchmark import build_plan, resolve_variants, run_plan, summary_line
+        from relags.report import write_report
+
+        root = root or out / "data"
+        if not (root / "manifest.yaml").is_file():
+            from relags.datasets.synthetic import generate_dataset
+
+            typer.echo(f"synthesising {scenes} {size} scenes into {root} ...")
+            generate_dataset(root, n_scenes=scenes, size=size, seed=seed)
+        plan = build_plan("synthetic", root, out, None, resolve_variants([v for v in variants.split(",") if v]), run_id="demo")
+        summary = run_plan(plan, workers=workers, in_process=in_process, show_progress=progress, echo=typer.echo)
+        typer.echo(summary_line(summary))
+        typer.echo(f"report: {write_report(summary.run_dir)}")
+        if summary.n_failed:
+            raise typer.Exit(1)

@@ -1,0 +1,64 @@
+"""``relags train-gnn``: train the relation graph transformer on 3DSSG-format scans, export ONNX."""
+
+from __future__ import annotations
+
+import logging
+import math
+from pathlib import Path
+
+import typer
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("train-gnn")
+    def train_gnn(
+        dataset: str = typer.Option(..., "--dataset", help="Dataset name recorded in model.json (e.g. 3dssg, synthetic)."),
+        root: Path = typer.Option(..., "--root", help="Folder at or below which 3DSSG-format scans live (relationships.json, objects.json, <scan>/labels.instances.annotated.v2.ply)."),
+        out: Path = typer.Option(..., "--out", help="Output ONNX file; its metadata goes to the .json beside it."),
+        epochs: int = typer.Option(80, help="Training epochs."),
+        seed: int = typer.Option(0, help="Seed of the split, augmentation, noise and initialisation."),
+        encoder: str = typer.Option("minilm", help="Text encoder for class names and predicates ('minilm' or a local model folder)."),
+        max_rotation: float = typer.Option(math.pi / 4, help="Augmentation: random yaw within ± this (radians)."),
+        train_gap: float = typer.Option(0.2, help="Unannotated pairs with OBB gap < this become 'none' training edges."),
+        holdout_root: Path = typer.Option(None, help="Optional held-out 3DSSG-format scans evaluated after training (metrics in model.json)."),
+        card: Path = typer.Option(None, help="Optional MODEL_CARD.md to write from the recorded data, config and metrics."),
+        threads: int = typer.Option(0, help="torch threads (0 = torch's default)."),
+    ) -> None:
+        """Train the graph network (ALGORITHMS.md §5) and export it to ONNX (opset 18)."""
+        import torch
+
+        from relags.encoders import get_encoder
+        from relags.graph.card import write_model_card
+        from relags.graph.data import read_dataset
+        from relags.graph.train import TrainConfig, evaluate, evaluation_graphs, save_model, train
+        from relags.graph.predict import GraphModel
+        from relags.graph.vocab import predicate_embeddings
+
+        log = logging.getLogger("relags.train_gnn")
+        logging.getLogger("relags").setLevel(logging.INFO)
+        if threads:
+            torch.set_num_threads(threads)
+        enc = get_encoder(encoder)
+        scans = read_dataset(root)
+        cfg = TrainConfig(epochs=epochs, seed=seed, max_rotation=max_rotation, train_gap=train_gap)
+
+        def show(h):
+            typer.echo(f"epoch {h['epoch']:3d} {h['loss_kind']:8s} loss {h['loss']:.4f}  val R@3 {h['val_r3']:.3f}  ({h['seconds']:.1f} s)")
+
+        res = train(scans, enc, cfg, progress=show)
+        data = {"dataset": dataset, "root": str(root), "n_scans": len(scans), "n_objects": int(sum(len(s.labels) for s in scans)), "n_relations": int(sum(len(s.relations) for s in scans))}
+        holdout = None
+        if holdout_root is not None:
+            save_model(res, enc, out, data)  # export first, then evaluate the exported ONNX
+            hs = read_dataset(holdout_root)
+            model = GraphModel.load(out)
+            class_emb = {n: v for n, v in zip(sorted({l for s in hs for l in s.labels}), enc.encode(sorted({l for s in hs for l in s.labels})))}
+            graphs = evaluation_graphs(hs, class_emb, cfg.train_gap, cfg.feature_noise, seed + 1)
+            holdout = evaluate(model.predict, graphs, predicate_embeddings(enc))
+            data["holdout"] = {"root": str(holdout_root), "n_scans": len(hs), "n_relations": int(sum(len(s.relations) for s in hs))}
+        meta_path = save_model(res, enc, out, data, holdout)
+        log.info("wrote %s and %s", out, meta_path)
+        typer.echo(f"wrote {out} and {meta_path}; validation R@3 {res.val.overall.get(3, float('nan')):.3f}")
+        if card is not None:
+            write_model_card(meta_path, card)
+            typer.echo(f"wrote {card}")

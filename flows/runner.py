@@ -1,0 +1,185 @@
+"""Where flows run: the Prefect API server and the Dask cluster.
+
+Prefect: one API server for the whole run, started here in the parent process (or the one that
+``PREFECT_API_URL`` names) BEFORE the Dask workers start, and exported as ``PREFECT_API_URL`` so the
+workers report to it instead of each starting its own temporary server on the same SQLite file
+(DEPENDENCIES.md). Analytics are off; ``PREFECT_HOME`` defaults to ``~/.relags/prefect``.
+
+Dask, three ways:
+
+- default: a ``LocalCluster`` with one single-threaded worker process per core (``--workers N``);
+  numba and BLAS use one thread inside each worker so N workers do not oversubscribe N cores;
+- ``--address tcp://host:8786``: an existing scheduler (workers started by ``dask worker``);
+- ``--slurm``: a ``dask_jobqueue.SLURMCluster`` (``pip install dask-jobqueue``) with one
+  single-core job per worker; queue, account, memory and walltime come from the environment
+  variables ``RELAGS_SLURM_QUEUE``, ``RELAGS_SLURM_ACCOUNT``, ``RELAGS_SLURM_MEMORY`` (default
+  ``8GB``) and ``RELAGS_SLURM_WALLTIME`` (default ``04:00:00``).
+
+When ``render.device`` is ``cuda`` every local worker advertises ``resources={"GPU": 1}`` and the
+rasterising stages ask for it, so at most one GPU stage runs per worker.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator
+
+log = logging.getLogger(__name__)
+
+SINGLE_THREAD_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+def prefect_environment(home: str | Path | None = None) -> None:
+    """Set the Prefect environment (before Prefect is imported where possible).
+
+    Args:
+        home: PREFECT_HOME; default ``$PREFECT_HOME`` or ``~/.relags/prefect``.
+    """
+    os.environ["PREFECT_SERVER_ANALYTICS_ENABLED"] = "false"
+    os.environ.setdefault("PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS", "60")
+    os.environ.setdefault("PREFECT_LOGGING_LEVEL", "WARNING")
+    os.environ.setdefault("PREFECT_LOGGING_TO_API_WHEN_MISSING_FLOW", "ignore")
+    if home is not None:
+        os.environ["PREFECT_HOME"] = str(home)
+    else:
+        os.environ.setdefault("PREFECT_HOME", str(Path.home() / ".relags" / "prefect"))
+    Path(os.environ["PREFECT_HOME"]).mkdir(parents=True, exist_ok=True)
+
+
+_SERVER = None
+
+
+def ensure_api_server() -> str:
+    """The API URL every process of this run reports to; starts one server when none is set.
+
+    The server is started once per parent process and left running until the process exits
+    (stopping it by hand makes the process hang at exit, DEPENDENCIES.md).
+    """
+    global _SERVER
+    from prefect.settings import get_current_settings
+
+    url = os.environ.get("PREFECT_API_URL") or get_current_settings().api.url
+    if not url:
+        from prefect.server.api.server import SubprocessASGIServer
+
+        _SERVER = SubprocessASGIServer()
+        _SERVER.start(timeout=60)
+        url = _SERVER.api_url
+    os.environ["PREFECT_API_URL"] = url  # inherited by every worker process started after this
+    return url
+
+
+@dataclass(frozen=True)
+class ClusterInfo:
+    """A running Dask cluster.
+
+    Attributes:
+        address: scheduler address (what ``DaskTaskRunner(address=...)`` takes).
+        dashboard: dashboard URL (empty when unknown).
+        workers: number of workers at start.
+        kind: 'local', 'address' or 'slurm'.
+        cluster: the cluster object (None for an external scheduler).
+    """
+
+    address: str
+    dashboard: str
+    workers: int
+    kind: str
+    cluster: object = None
+
+
+def default_workers() -> int:
+    """One worker per available core."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+@contextlib.contextmanager
+def dask_cluster(
+    workers: int | None = None,
+    address: str | None = None,
+    slurm: bool = False,
+    gpu: bool = False,
+    memory_limit: str | None = None,
+) -> Iterator[ClusterInfo]:
+    """Start (or connect to) the Dask cluster of one run and close it afterwards.
+
+    Args:
+        workers: local (or SLURM) worker count; default one per core.
+        address: an existing scheduler's address; no cluster is started.
+        slurm: start a dask-jobqueue SLURMCluster instead of a local one.
+        gpu: workers advertise ``resources={"GPU": 1}`` (local clusters).
+        memory_limit: per-worker memory limit of a local cluster (Dask's default when None).
+    """
+    if address:
+        yield ClusterInfo(address, _dashboard_of(address), 0, "address")
+        return
+    n = workers or default_workers()
+    if slurm:
+        cluster = _slurm_cluster(n)
+        kind = "slurm"
+    else:
+        from distributed import LocalCluster
+
+        kwargs = dict(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=":0",
+            env=dict(SINGLE_THREAD_ENV),
+            silence_logs=logging.ERROR,
+        )
+        if gpu:
+            kwargs["resources"] = {"GPU": 1}
+        if memory_limit:
+            kwargs["memory_limit"] = memory_limit
+        cluster = LocalCluster(**kwargs)
+        kind = "local"
+    try:
+        yield ClusterInfo(cluster.scheduler_address, cluster.dashboard_link or "", n, kind, cluster)
+    finally:
+        cluster.close()
+
+
+def _dashboard_of(address: str) -> str:
+    try:
+        from distributed import Client
+
+        with Client(address, timeout=10) as c:
+            return c.dashboard_link or ""
+    except Exception:  # the dashboard is informational only
+        return ""
+
+
+def _slurm_cluster(n: int):
+    try:
+        from dask_jobqueue import SLURMCluster
+    except ImportError:
+        from relags.errors import ConfigError
+
+        raise ConfigError(None, "--slurm needs dask-jobqueue: pip install dask-jobqueue") from None
+    cluster = SLURMCluster(
+        cores=1,
+        processes=1,
+        memory=os.environ.get("RELAGS_SLURM_MEMORY", "8GB"),
+        walltime=os.environ.get("RELAGS_SLURM_WALLTIME", "04:00:00"),
+        queue=os.environ.get("RELAGS_SLURM_QUEUE") or None,
+        account=os.environ.get("RELAGS_SLURM_ACCOUNT") or None,
+        job_script_prologue=[f"export {k}={v}" for k, v in SINGLE_THREAD_ENV.items()]
+        + [f"export PREFECT_API_URL={os.environ.get('PREFECT_API_URL', '')}"],
+    )
+    cluster.scale(jobs=n)
+    return cluster
+
+
+def task_runner(info: ClusterInfo):
+    """The ``DaskTaskRunner`` that submits to ``info``'s scheduler."""
+    from prefect_dask import DaskTaskRunner
+
+    return DaskTaskRunner(address=info.address)

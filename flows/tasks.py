@@ -1,0 +1,132 @@
+"""Prefect tasks: one per pipeline stage, each a thin wrapper over :func:`relags.pipeline.run_stage`.
+
+A task receives a :class:`SceneSpec` (paths and config overrides, never arrays), rebuilds the
+scene's context from disk, runs one stage (which loads its inputs from the artifacts of the
+stages before it, calls one library function and writes Parquet atomically) and returns the
+stage's small :class:`~relags.pipeline.StageRecord`. Only transient faults are retried.
+"""
+
+from __future__ import annotations
+
+import errno
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from flows.runner import prefect_environment
+
+prefect_environment()  # analytics off and PREFECT_HOME before Prefect reads its settings
+
+from prefect import task  # noqa: E402
+from prefect.cache_policies import NONE  # noqa: E402
+
+from relags.config import RunConfig, load_config
+from relags.datasets.base import SceneInputs
+from relags.errors import InputError
+from relags.pipeline import StageRecord, make_context, run_stage
+
+log = logging.getLogger(__name__)
+
+TRANSIENT_ERRNOS = {errno.EAGAIN, errno.EBUSY, errno.ETIMEDOUT, errno.ECONNRESET, errno.ECONNREFUSED, errno.EINTR}
+
+
+@dataclass(frozen=True)
+class SceneSpec:
+    """One (scene, variant) to run: picklable, small.
+
+    Attributes:
+        inputs: the scene's input paths.
+        out: the scene's artifact folder.
+        dataset: dataset name.
+        variant: variant name.
+        config: optional YAML config path.
+        overrides: ``stage.field=value`` overrides (the global ``--set`` ones, then the variant's).
+        stages: the stages to run, in order.
+        donors: artifact folders of the same scene under earlier variants (stages with equal keys
+            are copied from there, see :func:`relags.pipeline.run_stage`).
+    """
+
+    inputs: SceneInputs
+    out: Path
+    dataset: str
+    variant: str = "default"
+    config: str | None = None
+    overrides: tuple[str, ...] = ()
+    stages: tuple[str, ...] = field(default=())
+    donors: tuple[Path, ...] = ()
+
+    @property
+    def scene(self) -> str:
+        return self.inputs.ref.name
+
+    @property
+    def label(self) -> str:
+        return f"{self.dataset}/{self.scene}" + ("" if self.variant == "default" else f"@{self.variant}")
+
+    def config_obj(self) -> RunConfig:
+        return load_config(self.config, self.overrides)
+
+    def context(self):
+        """A fresh :class:`relags.pipeline.StageContext` for this spec."""
+        return make_context(
+            self.inputs, self.config_obj(), self.out, dataset=self.dataset, variant=self.variant, stages=self.stages, donors=self.donors
+        )
+
+
+def is_transient(exc: BaseException) -> bool:
+    """Whether a failure is worth retrying: network/timeouts and busy resources, never bad input.
+
+    >>> is_transient(TimeoutError()), is_transient(ValueError("bad"))
+    (True, False)
+    """
+    if isinstance(exc, InputError):
+        return False
+    if isinstance(exc, (ConnectionError, TimeoutError, BlockingIOError, InterruptedError)):
+        return True
+    return isinstance(exc, OSError) and exc.errno in TRANSIENT_ERRNOS
+
+
+def retry_if_transient(task_obj, task_run, state) -> bool:
+    """Prefect ``retry_condition_fn``: retry only when the raised exception is transient."""
+    try:
+        exc = state.result(raise_on_failure=False)
+    except Exception as e:  # the state itself carries the exception
+        exc = e
+    return isinstance(exc, BaseException) and is_transient(exc)
+
+
+def _run_name() -> str:
+    from prefect.runtime import task_run
+
+    p = task_run.parameters
+    return f"{p['spec'].label}:{p['stage']}"
+
+
+@task(
+    name="relags-stage",
+    task_run_name=_run_name,
+    cache_policy=NONE,
+    persist_result=False,
+    retries=2,
+    retry_delay_seconds=2,
+    retry_condition_fn=retry_if_transient,
+)
+def stage_task(spec: SceneSpec, stage: str, force: bool = False) -> StageRecord:
+    """Run ``stage`` of ``spec``'s scene; cached stages return at once with action 'cached'."""
+    return run_stage(spec.context(), stage, force=force)
+
+
+@task(
+    name="relags-export",
+    task_run_name=lambda: f"{__import__('prefect.runtime', fromlist=['task_run']).task_run.parameters['spec'].label}:export",
+    cache_policy=NONE,
+    persist_result=False,
+    retries=2,
+    retry_delay_seconds=2,
+    retry_condition_fn=retry_if_transient,
+)
+def export_task(spec: SceneSpec) -> dict[str, str]:
+    """Write the scene's annotations (3DSSG relationships.json, levels.ply) from its artifacts."""
+    from relags.pipeline import export_annotations
+
+    return export_annotations(spec.context())

@@ -1,0 +1,82 @@
+"""Queries on a stored scene (``relags query``): encode, search, export, render."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from relags.config import RunConfig
+from relags.errors import InputError
+from relags.query import CANONICAL_NEGATIVES, QueryResult, tree_search, triplet_search
+
+
+def parse_triplet(text: str) -> tuple[str, str, str]:
+    """``"cup|next to|laptop"`` -> ("cup", "next to", "laptop").
+
+    >>> parse_triplet(" cup | next to|laptop ")
+    ('cup', 'next to', 'laptop')
+    """
+    parts = [p.strip() for p in text.split("|")]
+    if len(parts) != 3 or not all(parts):
+        raise InputError(None, f"--triplet {text!r}: expected 'subject|predicate|object'")
+    return parts[0], parts[1], parts[2]
+
+
+def query_artifacts(art, cfg: RunConfig, text: str | None = None, triplet: str | None = None) -> QueryResult:
+    """Run a text or triplet query on :class:`relags.artifacts_read.SceneArtifacts`."""
+    from relags.encoders import get_encoder
+
+    enc = get_encoder(cfg.encoder.text)
+    neg = enc.encode(list(CANONICAL_NEGATIVES)) if cfg.query.relevancy == "lerf" else None
+    dim = art.features[-1].shape[1] if art.features[-1].size else enc.dim
+    if dim != enc.dim:
+        raise InputError(art.folder, f"cluster features have dimension {dim}, encoder {enc.name!r} gives {enc.dim}")
+    if triplet is not None:
+        s, p, o = parse_triplet(triplet)
+        se, oe = enc.encode([s, o])
+        pe = get_encoder(cfg.encoder.predicate).encode([p])[0]
+        return triplet_search(se, pe, oe, art.features, art, art.edges, cfg.query, neg)
+    if not text:
+        raise InputError(None, "give a query text or --triplet 'subject|predicate|object'")
+    return tree_search(enc.encode([text])[0], art.features, art, cfg.query, neg)
+
+
+def export_ply(art, result: QueryResult, path: Path) -> Path:
+    """Write the selected Gaussians of the input PLY as a new INRIA PLY."""
+    from relags.io import read_gaussians, write_gaussians
+    from relags.scene import GaussianScene
+
+    sc = read_gaussians(art.input_path("ply"))
+    if sc.n != art.labels.shape[1]:
+        raise InputError(art.input_path("ply"), f"has {sc.n} Gaussians, the artifacts {art.labels.shape[1]}")
+    i = result.gaussians
+    sub = GaussianScene(
+        means=sc.means[i], scales=sc.scales[i], quats=sc.quats[i], opacities=sc.opacities[i], sh=sc.sh[i],
+        kind=sc.kind, normals=None if sc.normals is None else sc.normals[i], extra={k: v[i] for k, v in sc.extra.items()},
+    )  # fmt: skip
+    write_gaussians(sub, path)
+    return Path(path)
+
+
+def render_png(art, result: QueryResult, view: str, path: Path, cfg: RunConfig) -> Path:
+    """Render the query's indicator in camera ``view`` (name or index) and write the > 0.5 mask as a PNG."""
+    from PIL import Image
+
+    from relags.eval._scene_data import indicator_scene, render_indicator
+    from relags.io import read_cameras, read_gaussians
+
+    cams = read_cameras(art.input_path("cameras"))
+    by_name = {c.name: c for c in cams}
+    if view in by_name:
+        cam = by_name[view]
+    elif view.isdigit() and int(view) < len(cams):
+        cam = cams[int(view)]
+    else:
+        raise InputError(art.input_path("cameras"), f"no view {view!r} (names or 0..{len(cams) - 1})")
+    sc = read_gaussians(art.input_path("ply"))
+    ind = render_indicator(indicator_scene(sc, art.labels[0] >= 0, result.gaussians), cam, cfg.render.device, cfg.render.near)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(((ind > 0.5) * 255).astype(np.uint8)).save(path)
+    return path

@@ -1,0 +1,219 @@
+"""SAM-like masks at LangSplat's four levels, with realistic defects, and their "CLIP" features.
+
+From a view's ground-truth object / part / subpart id maps (rendered dominant Gaussians):
+
+- level l (object) = the object map after boundary jitter, view-inconsistent splits (a mask cut
+  in two along a random line through its centroid), merges of adjacent masks and misses of small
+  masks; level m (part) = the part map, jittered, intersected with the final l masks (so every m
+  mask lies inside one l mask), then split / merged within its l mask / missed; level s
+  (subpart) likewise inside m; ``default`` takes, per l mask, either that mask or its m masks.
+- Each mask's text is the majority ground-truth name under it (class, part or subpart name); its
+  feature is ``unit(encode(text) + noise · g / √D)``, g standard normal. OUTLIER views: a chosen
+  share of the object-level masks of objects (floor, ceiling and walls excluded) take another
+  class's name, and so do all masks nested in them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from relags.scene import ViewLanguage
+
+
+@dataclass(frozen=True)
+class MaskDefects:
+    """Defect rates of the synthetic SAM masks."""
+
+    jitter_prob: float = 0.5
+    """Probability that a boundary pixel takes a neighbour's label, per jitter pass."""
+    jitter_passes: int = 1
+    """Jitter passes per 160 px of image width."""
+    split_prob: float = 0.06
+    """Probability that a mask (≥ 60 px) is split in two in a view."""
+    merge_prob: float = 0.04
+    """Probability that a pair of adjacent masks is merged in a view."""
+    miss_area: float = 0.003
+    """Masks below this fraction of the image are missed with ``miss_prob``."""
+    miss_prob: float = 0.5
+    min_pixels: int = 4
+    """Masks below this many pixels are always dropped."""
+
+
+def _relabel(lab: np.ndarray) -> tuple[np.ndarray, int]:
+    valid = lab >= 0
+    u, inv = np.unique(lab[valid], return_inverse=True)
+    out = np.full(lab.shape, -1, np.int64)
+    out[valid] = inv
+    return out, len(u)
+
+
+def jitter(lab: np.ndarray, rng: np.random.Generator, prob: float, passes: int) -> np.ndarray:
+    """Boundary jitter: each pass, pixels whose random 4-neighbour differs take its label with ``prob``."""
+    lab = lab.copy()
+    for _ in range(passes):
+        p = np.pad(lab, 1, mode="edge")
+        nb = np.stack([p[:-2, 1:-1], p[2:, 1:-1], p[1:-1, :-2], p[1:-1, 2:]])  # [4, H, W]
+        pick = rng.integers(0, 4, lab.shape)
+        cand = np.take_along_axis(nb, pick[None], 0)[0]
+        flip = (cand != lab) & (rng.random(lab.shape) < prob)
+        lab = np.where(flip, cand, lab)
+    return lab
+
+
+def split(lab: np.ndarray, n: int, rng: np.random.Generator, prob: float) -> tuple[np.ndarray, int]:
+    """Cut chosen masks in two along a random line through their centroid (labels 0..n−1 in, contiguous out)."""
+    chosen = np.flatnonzero(rng.random(n) < prob)
+    if not len(chosen):
+        return lab, n
+    lab = lab.copy()
+    slices = ndimage.find_objects(lab + 1, max_label=n)
+    nxt = n
+    for k in chosen:
+        sl = slices[k]
+        if sl is None:
+            continue
+        sub = lab[sl]
+        m = sub == k
+        if m.sum() < 60:
+            continue
+        yy, xx = np.nonzero(m)
+        th = rng.uniform(0, np.pi)
+        side = (xx - xx.mean()) * np.cos(th) + (yy - yy.mean()) * np.sin(th) > 0
+        if side.all() or not side.any():
+            continue
+        sub[yy[side], xx[side]] = nxt
+        nxt += 1
+    return _relabel(lab)
+
+
+def merge(lab: np.ndarray, n: int, rng: np.random.Generator, prob: float, parent: np.ndarray | None = None) -> tuple[np.ndarray, int]:
+    """Merge random pairs of 4-adjacent masks (only pairs inside the same ``parent`` mask)."""
+    pairs = []
+    for sa, sb in (((slice(None), slice(None, -1)), (slice(None), slice(1, None))), ((slice(None, -1),), (slice(1, None),))):
+        a, b = lab[sa], lab[sb]
+        ok = (a >= 0) & (b >= 0) & (a != b)
+        if parent is not None:
+            ok &= parent[sa] == parent[sb]
+        pairs.append(np.stack([np.minimum(a, b)[ok], np.maximum(a, b)[ok]], 1))
+    big = np.int64(n + 1)
+    key = np.unique(np.concatenate([p[:, 0].astype(np.int64) * big + p[:, 1] for p in pairs]))
+    pr = np.stack([key // big, key % big], 1)
+    pr = pr[rng.random(len(pr)) < prob]
+    if not len(pr):
+        return lab, n
+    root = np.arange(n)
+
+    def find(x):
+        while root[x] != x:
+            x = root[x]
+        return x
+
+    for a, b in pr:
+        ra, rb = find(a), find(b)
+        if ra != rb:
+            root[max(ra, rb)] = min(ra, rb)
+    final = np.array([find(x) for x in range(n)])
+    return _relabel(np.where(lab >= 0, final[np.maximum(lab, 0)], -1))
+
+
+def miss(lab: np.ndarray, n: int, rng: np.random.Generator, d: MaskDefects) -> tuple[np.ndarray, int]:
+    """Drop tiny masks always and small ones with probability ``miss_prob``."""
+    area = np.bincount(lab[lab >= 0], minlength=n)
+    drop = (area < d.min_pixels) | ((area < d.miss_area * lab.size) & (rng.random(n) < d.miss_prob))
+    if not drop.any():
+        return lab, n
+    return _relabel(np.where((lab >= 0) & ~drop[np.maximum(lab, 0)], lab, -1))
+
+
+def majority(lab: np.ndarray, n: int, gt: np.ndarray) -> np.ndarray:
+    """(n,) the most frequent ground-truth id under each mask (−1 if only unlabelled pixels)."""
+    ok = (lab >= 0) & (gt >= 0)
+    out = np.full(n, -1, np.int64)
+    if not ok.any():
+        return out
+    base = int(gt.max()) + 1
+    key, cnt = np.unique(lab[ok].astype(np.int64) * base + gt[ok], return_counts=True)
+    m, g = key // base, key % base
+    order = np.lexsort((-cnt, m))
+    m, g = m[order], g[order]
+    first = np.r_[True, m[1:] != m[:-1]]
+    out[m[first]] = g[first]
+    return out
+
+
+def _level(gt: np.ndarray, parent: np.ndarray | None, rng, d: MaskDefects, passes: int):
+    j = jitter(gt, rng, d.jitter_prob, passes)
+    if parent is not None:
+        j = np.where((parent >= 0) & (j >= 0), parent * (int(gt.max()) + 2) + j, -1)
+    lab, n = _relabel(j)
+    lab, n = split(lab, n, rng, d.split_prob)
+    lab, n = merge(lab, n, rng, d.merge_prob, parent)
+    return miss(lab, n, rng, d)
+
+
+@dataclass(frozen=True, eq=False)
+class ViewMasks:
+    """One view's masks before features: per level (default, s, m, l) a local label map, its mask
+    count and each mask's ground-truth id (object id for default/l ... see ``source``)."""
+
+    maps: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+    counts: tuple[int, int, int, int]
+    texts: tuple[list[str], list[str], list[str], list[str]]
+    l_object: np.ndarray  # (K_l,) ground-truth object id of each l mask
+
+
+def make_masks(ids: np.ndarray, names: dict, rng: np.random.Generator, d: MaskDefects) -> ViewMasks:
+    """Masks of one view.
+
+    Args:
+        ids: (3, H, W) int ground-truth object / part / subpart ids (−1 none).
+        names: ``{"object": {id: class}, "part": {id: name}, "subpart": {id: name}}``.
+        rng: generator.
+        d: defect rates.
+    """
+    passes = max(1, int(round(d.jitter_passes * ids.shape[2] / 160)))
+    L, nl = _level(ids[0], None, rng, d, passes)
+    M, nm = _level(ids[1], L, rng, d, passes)
+    S, ns = _level(ids[2], M, rng, d, passes)
+    lo = majority(L, nl, ids[0])
+    t_l = [names["object"].get(int(g), "object") for g in lo]
+    t_m = [names["part"].get(int(g), "object") for g in majority(M, nm, ids[1])]
+    t_s = [names["subpart"].get(int(g), "object") for g in majority(S, ns, ids[2])]
+    use_l = rng.random(nl) < 0.5
+    m_parent = majority(M, nm, L)
+    keep_m = ~use_l[np.maximum(m_parent, 0)] & (m_parent >= 0)
+    Dm = np.where(L >= 0, np.where(use_l[np.maximum(L, 0)], L, -1), -1)
+    Dm = np.where((Dm < 0) & (M >= 0) & keep_m[np.maximum(M, 0)], nl + M, Dm)
+    Dm = np.where(L >= 0, Dm, -1)
+    Dl, nd = _relabel(Dm)
+    src = majority(Dl, nd, Dm)
+    t_d = [t_l[g] if g < nl else t_m[g - nl] for g in src]
+    return ViewMasks((Dl, S, M, L), (nd, ns, nm, nl), (t_d, t_s, t_m, t_l), lo)
+
+
+def outlier_texts(vm: ViewMasks, chosen: np.ndarray, fake: list[str]) -> tuple[list[str], ...]:
+    """The four levels' texts with the chosen l masks (and every mask inside them) renamed."""
+    Dl, S, M, L = vm.maps
+    texts = [list(t) for t in vm.texts]
+    for k, name in zip(chosen, fake):
+        region = L == k
+        texts[3][k] = name
+        for lev, lab in ((0, Dl), (1, S), (2, M)):
+            for j in np.unique(lab[region & (lab >= 0)]):
+                texts[lev][int(j)] = name
+    return tuple(texts)
+
+
+def features(encoder, texts: tuple[list[str], ...], maps, counts, rng: np.random.Generator, noise: float, name: str) -> ViewLanguage:
+    """A :class:`ViewLanguage` with GLOBAL indices and noisy unit features of the four levels' texts."""
+    flat = [t for lev in texts for t in lev]
+    clean = encoder.encode(flat) if flat else np.zeros((0, encoder.dim), np.float32)
+    g = rng.normal(0, 1, clean.shape) * (noise / np.sqrt(max(clean.shape[1], 1)))
+    f = clean + g
+    f = (f / np.maximum(np.linalg.norm(f, axis=1, keepdims=True), 1e-12)).astype(np.float32)
+    off = np.cumsum([0, *counts[:-1]])
+    seg = np.stack([np.where(m >= 0, m + o, -1) for m, o in zip(maps, off)]).astype(np.int32)
+    return ViewLanguage(seg=seg, features=f, name=name)

@@ -1,0 +1,115 @@
+"""3DSSG score tables of one scan: GT objects matched to clusters, GT pairs to predicted edges.
+
+- Evaluated GT objects: those whose label is one of the 160 classes and that own >= 1 vertex.
+- Object scores: cosine of the matched cluster's feature with the 160 class embeddings (NaN row
+  when unmatched).
+- GT pairs: every ordered pair of evaluated objects; its predicates are the annotated ones, or
+  ``{none}`` when the pair is not annotated (3DSSG's "no relation"). Pair distance: between the
+  closest vertices of the two objects (exact; AABB gap used first as a lower bound).
+- Pair scores: cosine of the predicted edge's embedding with the 27 predicate embeddings, where
+  the predicted edge is the graph edge (same level, src = matched subject cluster, dst = matched
+  object cluster); NaN row when there is none.
+- Triplets: candidates = every predicted edge × the 26 predicates; GT triplets = annotated
+  non-``none`` (subject, predicate, object), placed on their predicted edge (several GT pairs on
+  one edge merge their predicate sets) or on a NaN row when the pair has no predicted edge.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+
+@dataclass(frozen=True, eq=False)
+class SSGScores:
+    object_scores: np.ndarray
+    object_gt: np.ndarray
+    pair_scores: np.ndarray
+    pair_gt: list
+    pair_distance: np.ndarray
+    triplet_scores: np.ndarray
+    triplet_gt: list
+    matched_fraction: float
+
+
+def _unit(x):
+    x = np.asarray(x, np.float64)
+    return x / np.maximum(np.linalg.norm(x, axis=-1, keepdims=True), 1e-12)
+
+
+def _closest_distance(pa: np.ndarray, pb: np.ndarray, tree_b, cap: float) -> float:
+    gap = np.maximum(np.maximum(pa.min(0) - pb.max(0), pb.min(0) - pa.max(0)), 0.0)
+    lb = float(np.linalg.norm(gap))
+    if lb > cap:
+        return lb  # a lower bound above the cap is all the far-`none` rule needs
+    d, _ = tree_b.query(pa, k=1)
+    return float(d.min())
+
+
+def ssg_scores(gt, outputs, feats, edges: pd.DataFrame, cls_emb, pred_emb, none_distance: float) -> SSGScores:
+    """Build the score tables (see the module docstring)."""
+    from scipy.spatial import cKDTree
+
+    from relags.eval._scene_data import cluster_boxes
+    from relags.eval.matching import match_gt_to_clusters
+    from relags.graph.geometry import fit_obb
+
+    objs = gt.objects[gt.objects["class_index"] >= 0]
+    pts = {int(o): gt.points[gt.object_ids == o] for o in objs["id"]}
+    objs = objs[[len(pts[int(o)]) > 0 for o in objs["id"]]].reset_index(drop=True)
+    ids = objs["id"].astype(int).tolist()
+    gt_boxes = [fit_obb(pts[o]) for o in ids]
+    boxes, blev, bid = cluster_boxes(outputs)
+    m = match_gt_to_clusters(gt_boxes, boxes, blev, bid)
+    cls_u = _unit(cls_emb)
+    obj_scores = np.full((len(ids), cls_u.shape[0]), np.nan)
+    for i in np.flatnonzero(m.matched):
+        obj_scores[i] = _unit(feats[m.level[i] - 1][m.cluster[i]]) @ cls_u.T
+    pred_u = _unit(pred_emb)
+    emb = _unit(np.stack(edges["embedding"].to_numpy())) if len(edges) else np.zeros((0, pred_u.shape[1]))
+    if len(edges) and emb.shape[1] != pred_u.shape[1]:
+        from relags.errors import InputError
+
+        raise InputError(None, f"edge embeddings have dimension {emb.shape[1]}, the predicate encoder gives {pred_u.shape[1]}")
+    edge_row = {(int(a), int(b), int(c)): r for r, (a, b, c) in enumerate(zip(edges["level"], edges["src"], edges["dst"]))}
+    edge_scores = emb @ pred_u.T  # [E, P]
+    annotated = {}
+    for s, d, p in gt.relationships[["src", "dst", "predicate"]].itertuples(index=False):
+        annotated.setdefault((int(s), int(d)), set()).add(int(p))
+    trees = {o: cKDTree(pts[o]) for o in ids}
+    pos = {o: i for i, o in enumerate(ids)}
+    pair_scores, pair_gt, pair_dist = [], [], []
+    trip_gt = [set() for _ in range(len(edges))]
+    trip_extra = []
+    for a in ids:
+        for b in ids:
+            if a == b:
+                continue
+            ia, ib = pos[a], pos[b]
+            preds = annotated.get((a, b), {0})
+            row = None
+            if m.matched[ia] and m.matched[ib] and m.level[ia] == m.level[ib]:
+                row = edge_row.get((int(m.level[ia]), int(m.cluster[ia]), int(m.cluster[ib])))
+            pair_scores.append(edge_scores[row] if row is not None else np.full(pred_u.shape[0], np.nan))
+            pair_gt.append(preds)
+            pair_dist.append(_closest_distance(pts[a], pts[b], trees[b], none_distance))
+            real = preds - {0}
+            if real:
+                if row is not None:
+                    trip_gt[row] |= real
+                else:
+                    trip_extra.append(real)
+    P = pred_u.shape[0]
+    trip_scores = np.vstack([edge_scores.reshape(-1, P), np.full((len(trip_extra), P), np.nan)])
+    return SSGScores(
+        object_scores=obj_scores,
+        object_gt=objs["class_index"].to_numpy(np.int64),
+        pair_scores=np.asarray(pair_scores, np.float64).reshape(-1, P),
+        pair_gt=pair_gt,
+        pair_distance=np.asarray(pair_dist, np.float64),
+        triplet_scores=trip_scores,
+        triplet_gt=trip_gt + trip_extra,
+        matched_fraction=float(m.matched.mean()) if len(ids) else float("nan"),
+    )

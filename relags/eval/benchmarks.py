@@ -1,0 +1,244 @@
+"""One scene's benchmark numbers from its pipeline outputs: :func:`evaluate_scene`.
+
+Every benchmark whose ground-truth keys are in ``inputs.gt`` runs (docs/contracts.md lists the
+keys): 3DSSG recalls, ScanNet mIoU/mAcc per class subset, LERF-OVS mIoU (all, object-level,
+part-level), ScanNet++ relation-guided IoU. The protocols are in the metric modules
+(:mod:`relags.eval.recall`, :mod:`~relags.eval.semantic`, :mod:`~relags.eval.masks`,
+:mod:`~relags.eval.relation_seg`). Values are fractions in [0, 1] (NaN when undefined).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+
+import numpy as np
+import pandas as pd
+
+from relags.config import RunConfig
+from relags.datasets.base import SceneInputs
+from relags.errors import InputError
+
+log = logging.getLogger(__name__)
+
+COLUMNS = ["task", "metric", "k", "value"]
+
+
+def _rows(task: str, metric: str, values: dict) -> list[dict]:
+    return [{"task": task, "metric": metric, "k": float(k), "value": float(v)} for k, v in values.items()]
+
+
+def _row(task: str, metric: str, value: float) -> dict:
+    return {"task": task, "metric": metric, "k": math.nan, "value": float(value)}
+
+
+def _features(outputs) -> list[np.ndarray]:
+    return [np.asarray(f, np.float32) for f in outputs.lift.features]
+
+
+def _edges(outputs) -> pd.DataFrame:
+    g = outputs.graph
+    if g is None or getattr(g, "edges", None) is None:
+        return pd.DataFrame({"level": [], "src": [], "dst": [], "embedding": []})
+    return g.edges
+
+
+def _negatives(cfg: RunConfig):
+    if cfg.query.relevancy != "lerf":
+        return None
+    from relags.eval._scene_data import encode
+    from relags.query import CANONICAL_NEGATIVES
+
+    return encode(cfg.encoder.text, CANONICAL_NEGATIVES)
+
+
+def _check_dim(emb: np.ndarray, table: np.ndarray, what: str) -> None:
+    if emb.shape[1] != table.shape[1]:
+        raise InputError(None, f"{what}: stored vectors have dimension {emb.shape[1]}, the encoder gives {table.shape[1]}")
+
+
+def eval_3dssg(inputs: SceneInputs, outputs, cfg: RunConfig) -> list[dict]:
+    """3DSSG object R@5/10, predicate R@3/5, triplet R@1%/5% of one scan."""
+    from relags.datasets._layout import dataset_yaml
+    from relags.datasets.threedssg import load_3dssg_gt
+    from relags.datasets.vocab import classes160, predicates
+    from relags.eval._ssg import ssg_scores
+    from relags.eval.recall import object_recall, predicate_recall, triplet_recall
+
+    y = dataset_yaml("3dssg")
+    gt = load_3dssg_gt(inputs)
+    feats = _features(outputs)
+    cls_emb = _encode(cfg.encoder.text, classes160())
+    pred_emb = _encode(cfg.encoder.predicate, predicates())
+    s = ssg_scores(gt, outputs, feats, _edges(outputs), cls_emb, pred_emb, float(y["none_distance"]))
+    rows = _rows("3dssg", "object_recall", object_recall(s.object_scores, s.object_gt, y["object_ks"]))
+    rows += _rows(
+        "3dssg", "predicate_recall",
+        predicate_recall(s.pair_scores, s.pair_gt, s.pair_distance, y["predicate_ks"], 0, float(y["none_distance"])),
+    )  # fmt: skip
+    rows += _rows("3dssg", "triplet_recall", triplet_recall(s.triplet_scores, s.triplet_gt, y["triplet_percents"], none_index=0))
+    rows.append(_row("3dssg", "matched_fraction", s.matched_fraction))
+    return rows
+
+
+def _encode(name, texts):
+    from relags.eval._scene_data import encode
+
+    return encode(name, texts)
+
+
+def eval_scannet(inputs: SceneInputs, outputs, cfg: RunConfig) -> list[dict]:
+    """ScanNet mIoU / mAcc on the 19/15/10-class subsets of one scene."""
+    from relags.datasets._layout import dataset_yaml
+    from relags.datasets.scannet import load_scannet_gt, subset_classes
+    from relags.eval.semantic import nearest_labels, scannet_scene_scores
+
+    y = dataset_yaml("scannet")
+    gt = load_scannet_gt(inputs)
+    scene = outputs.scene
+    n = scene.n
+    if gt.points is None or gt.points.shape[0] == n:
+        if gt.labels.shape[0] != n:
+            raise InputError(inputs.gt.get("gaussian_labels"), f"expected {n} labels (one per Gaussian), got {gt.labels.shape[0]}")
+        labels = gt.labels  # 1:1 (Gaussians initialised from the labelled vertices)
+    else:
+        labels = nearest_labels(scene.means, gt.points, gt.labels)
+    level = int(y.get("level", len(outputs.lift.features)))
+    lab = np.asarray(outputs.hierarchy.labels)[level - 1]
+    keep = lab >= 0
+    feats = _features(outputs)[level - 1][lab[keep]]  # [N_kept, D]
+    rows = []
+    for subset in y["subsets"]:
+        ids, names = subset_classes(subset)
+        emb = _encode(cfg.encoder.text, names)
+        _check_dim(feats, emb, "cluster features")
+        miou, macc = scannet_scene_scores(feats, scene.opacities[keep], labels[keep], emb, ids, float(y["min_opacity"]))
+        task = "scannet_" + subset.removeprefix("in")
+        rows += [_row(task, "miou", miou), _row(task, "macc", macc)]
+    return rows
+
+
+def eval_lerf(inputs: SceneInputs, outputs, cfg: RunConfig) -> list[dict]:
+    """LERF-OVS mIoU of one scene: all queries, object-level and part-level (THGS averaging)."""
+    from relags.datasets.lerf import load_lerf_frames, part_queries
+    from relags.eval._scene_data import indicator_scene, kept_mask, render_indicator, resize_nearest
+    from relags.eval.masks import category_mask, lerf_average, mask_iou
+    from relags.query import tree_search
+
+    frames = load_lerf_frames(inputs)
+    cams = {c.name: c for c in outputs.cameras}
+    feats, neg = _features(outputs), _negatives(cfg)
+    keep = kept_mask(outputs)
+    cats = sorted({c for f in frames for c in f.categories})
+    emb = _encode(cfg.encoder.text, cats)
+    results = {c: tree_search(e, feats, outputs.hierarchy, cfg.query, neg) for c, e in zip(cats, emb)}
+    per_frame = {}
+    for f in frames:
+        cam = cams.get(f.name)
+        if cam is None:
+            raise InputError(inputs.gt["lerf_labels"], f"label frame {f.name!r} has no camera of that name")
+        ious = {}
+        for c in f.categories:
+            ind = render_indicator(indicator_scene(outputs.scene, keep, results[c].gaussians), cam, cfg.render.device, cfg.render.near)
+            pred = resize_nearest(ind > 0.5, f.height, f.width)
+            ious[c] = mask_iou(pred, category_mask(f.objects, c, f.height, f.width))
+        per_frame[f.name] = ious
+    scene = inputs.ref.name
+    parts = _query_levels(inputs) if "lerf_query_levels" in inputs.gt else part_queries(scene)
+    allq = lerf_average({scene: per_frame})["mean"]
+    part = lerf_average({scene: per_frame}, queries=set(cats) & set(parts))["mean"]
+    obj = lerf_average({scene: per_frame}, queries=set(cats) - set(parts))["mean"]
+    return [_row("lerf", "miou", allq), _row("lerf_object", "miou", obj), _row("lerf_part", "miou", part)]
+
+
+def _query_levels(inputs: SceneInputs) -> set[str]:
+    """Part-level query names from ``gt["lerf_query_levels"]`` (JSON: category -> "object" | "part")."""
+    import json
+    from pathlib import Path
+
+    from relags.errors import DatasetError
+
+    p = Path(inputs.gt["lerf_query_levels"])
+    try:
+        levels = json.loads(p.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as e:
+        raise DatasetError(p, f"cannot read query levels: {e}") from None
+    if not isinstance(levels, dict):
+        raise DatasetError(p, "expected a mapping category -> 'object' | 'part'")
+    return {c for c, lv in levels.items() if lv == "part"}
+
+
+def eval_scannetpp(inputs: SceneInputs, outputs, cfg: RunConfig) -> list[dict]:
+    """ScanNet++ relation-guided subject IoU, mean over the scene's queries."""
+    from relags.datasets.scannetpp import load_mesh_vertices, load_queries
+    from relags.eval._scene_data import kept_mask
+    from relags.eval.relation_seg import gaussians_to_vertices, mean_over_queries, subject_iou
+    from relags.query import triplet_search
+
+    verts = load_mesh_vertices(inputs)
+    scene = outputs.scene
+    qs = load_queries(inputs, scene.n if verts is None else len(verts))
+    feats, neg, edges = _features(outputs), _negatives(cfg), _edges(outputs)
+    keep = kept_mask(outputs)
+    ious = []
+    for q in qs:
+        s_emb, o_emb = _encode(cfg.encoder.text, [q.subject, q.object])
+        p_emb = _encode(cfg.encoder.predicate, [q.predicate])[0]
+        r = triplet_search(s_emb, p_emb, o_emb, feats, outputs.hierarchy, edges, cfg.query, neg)
+        if verts is None:
+            pred = np.zeros(scene.n, bool)
+            pred[r.gaussians] = True
+        else:
+            means = np.asarray(scene.means)
+            idx = np.flatnonzero(keep)
+            sel = np.searchsorted(idx, r.gaussians)  # selected Gaussians are kept ones
+            pred = gaussians_to_vertices(verts, means[idx], sel)
+        ious.append(subject_iou(pred, q.labels))
+    return [_row("scannetpp", "miou", mean_over_queries(ious)), _row("scannetpp", "n_queries", len(qs))]
+
+
+ALIASES = {
+    "3dssg_objects": "objects", "3dssg_relationships": "relationships", "3dssg_instances": "instances",
+    "scannet_labels": "labels_ply", "scannetpp_queries": "queries", "scannetpp_labels": "query_labels",
+}  # fmt: skip
+"""The synthetic adapter's gt key names -> the names used here (docs/contracts.md)."""
+
+
+def normalise_gt(inputs: SceneInputs) -> SceneInputs:
+    """``inputs`` with the gt keys renamed by :data:`ALIASES` (the canonical name wins when both exist)."""
+    from dataclasses import replace
+
+    gt = dict(inputs.gt)
+    for alias, key in ALIASES.items():
+        if alias in gt and key not in gt:
+            gt[key] = gt.pop(alias)
+    return replace(inputs, gt=gt)
+
+
+def evaluate_scene(dataset: str, inputs: SceneInputs, outputs, cfg: RunConfig | None = None) -> pd.DataFrame:
+    """Every benchmark the scene has ground truth for.
+
+    Args:
+        dataset: dataset name (recorded by the caller; the benchmarks are chosen by gt keys).
+        inputs: the scene's inputs (``inputs.gt`` keys, docs/contracts.md).
+        outputs: ``SceneOutputs`` (scene, cameras, prune, hierarchy, lift, graph).
+        cfg: the run config (query settings, encoders, render device).
+
+    Returns:
+        DataFrame with columns ``task, metric, k, value`` (empty without ground truth).
+    """
+    cfg = cfg or RunConfig()
+    inputs = normalise_gt(inputs)
+    gt = inputs.gt
+    rows: list[dict] = []
+    if {"objects", "relationships", "instances"} <= set(gt):
+        rows += eval_3dssg(inputs, outputs, cfg)
+    if "labels_ply" in gt or "gaussian_labels" in gt:
+        rows += eval_scannet(inputs, outputs, cfg)
+    if "lerf_labels" in gt:
+        rows += eval_lerf(inputs, outputs, cfg)
+    if {"queries", "query_labels"} <= set(gt):
+        rows += eval_scannetpp(inputs, outputs, cfg)
+    if not rows:
+        log.info("%s/%s: no ground truth to evaluate", dataset, inputs.ref.name)
+    return pd.DataFrame(rows, columns=COLUMNS)

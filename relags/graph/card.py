@@ -1,0 +1,65 @@
+"""A model card (Markdown) written from a graph model's ``model.json``: data, config, metrics."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+
+def _table(rec: dict) -> list[str]:
+    lines = ["| predicate | GT pairs | R@3 | R@5 |", "|---|---:|---:|---:|"]
+    for p, d in sorted(rec.get("per_predicate", {}).items(), key=lambda kv: -rec["counts"].get(kv[0], 0)):
+        lines.append(f"| {p} | {rec['counts'].get(p, 0)} | {d.get('R@3', float('nan')):.3f} | {d.get('R@5', float('nan')):.3f} |")
+    ov = rec.get("overall", {})
+    lines.append(f"| **all (per-scan mean)** | {sum(rec.get('counts', {}).values())} | {ov.get('R@3', float('nan')):.3f} | {ov.get('R@5', float('nan')):.3f} |")
+    return lines
+
+
+def render_model_card(meta: dict) -> str:
+    """Markdown text of the card."""
+    tr = meta["training"]
+    data = tr["data"]
+    cfg = tr["config"]
+    hist = tr["history"]
+    out = [
+        "# Relation graph transformer: model card",
+        "",
+        f"`{meta['onnx']}` (sha256 `{meta['sha256'][:16]}…`), ONNX opset {meta['opset']}, written by `relags train-gnn`.",
+        "",
+        "## What it is",
+        f"- Edge-aware graph transformer of ALGORITHMS.md §5; node features {meta['node_feature_dim']}-d from "
+        f"`{meta['node_feature_encoder']}`, output {meta['rel_dim']}-d in the `{meta['predicate_encoder']}` predicate space.",
+        f"- Network: {json.dumps(meta['network'])}.",
+        f"- Predicate vocabulary: the {len(meta['predicates'])} 3DSSG predicates.",
+        "- Using it on node features of another dimension or encoder raises an error: train one with `relags train-gnn`.",
+        "",
+        "## Training data",
+        f"- Dataset `{data['dataset']}` at `{data['root']}`: {data['n_scans']} scans, {data['n_objects']} objects, "
+        f"{data['n_relations']} annotated relationships; {len(tr['train_scans'])} train / {len(tr['val_scans'])} validation scans (seeded split).",
+        "- Node language features in training: the class name's text embedding plus isotropic Gaussian noise "
+        f"(noise {cfg['feature_noise']}), renormalised — NOT features lifted from images.",
+        "- Synthetic scenes only: it has never seen a real scan; expect a domain gap on real data.",
+        "",
+        "## Config",
+        f"- {json.dumps(cfg)}",
+        f"- {len(hist)} epochs in {tr['seconds']:.0f} s ({tr['threads']} torch threads, torch {tr['torch']}); "
+        f"final training loss {hist[-1]['loss']:.4f} ({hist[-1]['loss_kind']}), final validation R@3 {hist[-1]['val_r3']:.3f}.",
+        "",
+        "## Metrics",
+        "Predicate R@K: a ground-truth (edge, predicate) pair is a hit when the predicate ranks ≤ K among the "
+        "vocabulary by cosine with the edge embedding; `none` = annotated pairs without a relation plus "
+        f"candidate pairs (OBB gap < {cfg['train_gap']}) without one.",
+        "",
+        "### Validation split",
+        *_table(meta["metrics"]["validation"]),
+    ]
+    if "holdout" in meta["metrics"]:
+        h = data.get("holdout", {})
+        out += ["", f"### Held-out scenes (`{h.get('root', '?')}`, {h.get('n_scans', '?')} scans, generated with another seed)", *_table(meta["metrics"]["holdout"])]
+    return "\n".join(out) + "\n"
+
+
+def write_model_card(meta_path: str | Path, card_path: str | Path) -> None:
+    """Render ``model.json`` at ``meta_path`` into Markdown at ``card_path``."""
+    meta = json.loads(Path(meta_path).read_text())
+    Path(card_path).write_text(render_model_card(meta))

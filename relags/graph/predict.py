@@ -1,0 +1,134 @@
+"""Inference of the relation graph transformer with onnxruntime.
+
+A model is an ONNX file plus a ``model.json`` beside it (same stem) that records its node-feature
+dimension, the encoders its node features and predicates come from, the output dimension Dr, the
+predicate vocabulary, its training data and metrics. ``GraphModel.load()`` loads the model shipped
+in ``relags/graph/weights/`` (see its MODEL_CARD.md).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+from pathlib import Path
+
+import numpy as np
+
+from relags.errors import InputError
+from relags.graph.geometry import EDGE_DIM, NODE_DIM
+
+logger = logging.getLogger(__name__)
+
+WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
+SHIPPED_MODEL = WEIGHTS_DIR / "model.onnx"
+TRAIN_HINT = "train one for your features with `relags train-gnn --dataset NAME --root DIR --out model.onnx`"
+
+
+class ModelError(InputError):
+    """A graph model that is missing, malformed, or does not fit the features it is given."""
+
+
+class GraphModel:
+    """An ONNX relation model with its metadata.
+
+    Attributes:
+        path: the ONNX file.
+        meta: the ``model.json`` contents.
+        node_dim: D expected for node features.
+        rel_dim: Dr of the output embeddings.
+        encoder: name of the predicate encoder whose space the output lives in.
+        predicates: the predicate vocabulary the model was trained on.
+    """
+
+    def __init__(self, path: Path, meta: dict, session):
+        self.path = path
+        self.meta = meta
+        self._session = session
+        self.node_dim = int(meta["node_feature_dim"])
+        self.rel_dim = int(meta["rel_dim"])
+        self.encoder = str(meta["predicate_encoder"])
+        self.node_encoder = str(meta.get("node_feature_encoder", self.encoder))
+        self.predicates = tuple(meta.get("predicates", ()))
+
+    @classmethod
+    def load(cls, path: str | Path | None = None, threads: int | None = None) -> "GraphModel":
+        """Load an ONNX model and its ``.json`` metadata (default: the shipped model).
+
+        Args:
+            path: the ``.onnx`` file; None = ``relags/graph/weights/model.onnx``.
+            threads: onnxruntime intra-op threads (None = ``$OMP_NUM_THREADS`` or its default).
+        """
+        import onnxruntime as ort
+
+        p = Path(path) if path else SHIPPED_MODEL
+        if not p.is_file():
+            raise ModelError(p, f"graph model not found; {TRAIN_HINT}")
+        mp = p.with_suffix(".json")
+        if not mp.is_file():
+            raise ModelError(mp, "graph model metadata (model.json beside the .onnx) is missing")
+        try:
+            meta = json.loads(mp.read_text())
+            for key in ("node_feature_dim", "rel_dim", "predicate_encoder"):
+                meta[key]
+        except (json.JSONDecodeError, KeyError, TypeError) as e:
+            raise ModelError(mp, f"malformed graph model metadata ({type(e).__name__}: {e})") from None
+        opts = ort.SessionOptions()
+        n = threads or int(os.environ.get("OMP_NUM_THREADS", "0") or 0)
+        if n:
+            opts.intra_op_num_threads = n
+        opts.log_severity_level = 3
+        opts.add_session_config_entry("session.intra_op.allow_spinning", "0")  # shared CPUs: no busy-waiting
+        try:
+            sess = ort.InferenceSession(str(p), sess_options=opts, providers=["CPUExecutionProvider"])
+        except Exception as e:  # onnxruntime raises its own exception types
+            raise ModelError(p, f"cannot load ONNX model ({type(e).__name__}: {str(e).splitlines()[0][:200]})") from None
+        return cls(p, meta, sess)
+
+    def check(self, node_dim: int, encoder_name: str | None = None, node_encoder_name: str | None = None) -> None:
+        """Raise :class:`ModelError` unless the model fits node features of ``node_dim`` and the
+        predicate encoder ``encoder_name`` (and the node-feature encoder, when given)."""
+        if int(node_dim) != self.node_dim:
+            raise ModelError(self.path, f"model expects {self.node_dim}-d node features but got {node_dim}-d; {TRAIN_HINT}")
+        if encoder_name is not None and encoder_name != self.encoder:
+            raise ModelError(self.path, f"model was trained for predicate encoder {self.encoder!r}, not {encoder_name!r}; {TRAIN_HINT}")
+        if node_encoder_name is not None and node_encoder_name != self.node_encoder:
+            raise ModelError(self.path, f"model was trained on {self.node_encoder!r} node features, not {node_encoder_name!r}; {TRAIN_HINT}")
+
+    def predict(self, node_feat: np.ndarray, node_geom: np.ndarray, edges: np.ndarray, edge_geom: np.ndarray) -> np.ndarray:
+        """Relation embeddings of directed edges.
+
+        Args:
+            node_feat: (M, D) float32 node language features.
+            node_geom: (M, 19) node descriptors.
+            edges: (2, E) int64 (src, dst).
+            edge_geom: (E, 19) edge descriptors.
+
+        Returns:
+            (E, Dr) float32 unit embeddings.
+        """
+        nf = np.ascontiguousarray(node_feat, np.float32)
+        ng = np.ascontiguousarray(node_geom, np.float32)
+        e = np.ascontiguousarray(edges, np.int64).reshape(2, -1)
+        eg = np.ascontiguousarray(edge_geom, np.float32)
+        m = nf.shape[0]
+        if nf.ndim != 2:
+            raise ValueError(f"expected node_feat (M, D), got {nf.shape}")
+        self.check(nf.shape[1])
+        if ng.shape != (m, NODE_DIM) or eg.shape != (e.shape[1], EDGE_DIM):
+            raise ValueError(f"expected node_geom ({m}, {NODE_DIM}) and edge_geom ({e.shape[1]}, {EDGE_DIM}), got {ng.shape}, {eg.shape}")
+        if e.shape[1] == 0:
+            return np.zeros((0, self.rel_dim), np.float32)
+        if e.min() < 0 or e.max() >= m:
+            raise ValueError(f"edge index out of range for {m} nodes")
+        if m < 2 or e.shape[1] < 2:
+            # exported with M, E >= 2: add one zero node with a self-loop; it only feeds itself
+            nf = np.vstack([nf, np.zeros((1, nf.shape[1]), np.float32)])
+            ng = np.vstack([ng, np.zeros((1, NODE_DIM), np.float32)])
+            e2 = np.hstack([e, np.array([[m], [m]], np.int64)])
+            eg2 = np.vstack([eg, np.zeros((1, EDGE_DIM), np.float32)])
+            return self._run(nf, ng, e2, eg2)[: e.shape[1]]
+        return self._run(nf, ng, e, eg)
+
+    def _run(self, nf, ng, e, eg) -> np.ndarray:
+        return self._session.run(None, {"node_feat": nf, "node_geom": ng, "edge_index": e, "edge_geom": eg})[0]

@@ -1,0 +1,225 @@
+"""Language lifting: per-level cluster features with ROFA or the plain mean (ALGORITHMS.md §4).
+
+Per level l and view m the cluster × mask ratio R (fraction of a cluster's labelled members that
+carry a mask; background dropped; entries < ratio_min set to 0) is kept sparse, together with the
+view's feature rows it touches; a view feature is f_m = normalise(R·F) × (visible members /
+members). ROFA scores each of a cluster's view features by its mean cosine to the others and keeps
+those with s_i > μ − τ·σ (σ unbiased; σ = 0 keeps all; one view is kept as is); the feature is the
+normalised mean of the kept ones. The 'mean' baseline (THGS) is normalise(Σ f_m).
+
+Memory is O(Σ_m nnz(R_m) + Σ_m K_m·D + M·D): no (cluster, view, D) array and no masks × Gaussians
+matrix is built; view features are recomputed from the sparse R_m in each of ROFA's three passes.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+import scipy.sparse as sp
+from jaxtyping import Float, Int
+
+from relags.config import HierarchyConfig, LiftConfig, RenderConfig
+from relags.errors import InputError
+from relags.hierarchy import Hierarchy
+from relags.hierarchy._views import SAM_LEVELS, ViewLabels, trace_views
+from relags.scene import Camera, GaussianScene, ViewLanguage
+
+log = logging.getLogger(__name__)
+
+_SIGMA_ZERO = 1e-6
+"""σ at or below this counts as 0 (all views kept): rounding must not turn equal scores into outliers."""
+
+
+@dataclass(frozen=True, eq=False)
+class LiftResult:
+    """Per-level cluster language features.
+
+    Attributes:
+        features: L arrays (M_l, D) float32 unit rows (zero rows for clusters never seen).
+        n_views: L arrays (M_l,) int32 views that gave the cluster a feature.
+        n_views_kept: L arrays (M_l,) int32 of those kept by ROFA (= n_views for 'mean').
+    """
+
+    features: list
+    n_views: list
+    n_views_kept: list
+
+
+@dataclass(frozen=True, eq=False)
+class ViewRecord:
+    """One view's sparse contribution at one level.
+
+    Attributes:
+        clusters: (n,) int64 clusters that get a feature from this view.
+        R: (n, K') CSR ratios over the K' masks used.
+        F: (K', D) float32 feature rows of those masks.
+        scale: (n,) float64 visible-members fraction.
+    """
+
+    clusters: np.ndarray
+    R: sp.csr_matrix
+    F: np.ndarray
+    scale: np.ndarray
+
+    def features(self) -> np.ndarray:
+        """(n, D) float64 view features f_m = normalise(R·F) × scale."""
+        g = np.asarray(self.R @ self.F.astype(np.float64))
+        return g / np.linalg.norm(g, axis=1, keepdims=True) * self.scale[:, None]
+
+
+def view_record(
+    idx: Int[np.ndarray, "n"], lab: Int[np.ndarray, "n"], clusters: Int[np.ndarray, "N"], members, visible_count,
+    F: Float[np.ndarray, "K D"], ratio_min: float = 0.3,
+) -> ViewRecord | None:
+    """One view's :class:`ViewRecord` at one level, or None when it gives no cluster a feature.
+
+    Args:
+        idx: (n,) labelled Gaussians; lab: (n,) their mask ids (local to the level).
+        clusters: (N,) cluster per Gaussian; members: (M,) cluster sizes.
+        visible_count: (M,) visible members per cluster in this view.
+        F: (K, D) the level's mask features.
+        ratio_min: ratios below this are dropped.
+    """
+    if idx.size == 0 or F.shape[0] == 0:
+        return None
+    k = F.shape[0]
+    c = clusters[idx].astype(np.int64)
+    key, cnt = np.unique(c * k + lab.astype(np.int64), return_counts=True)
+    rc, rm = key // k, key % k
+    labelled = np.bincount(rc, weights=cnt, minlength=members.size)
+    ratio = cnt / labelled[rc]
+    ok = (ratio >= ratio_min) & (visible_count[rc] > 0)
+    rc, rm, ratio = rc[ok], rm[ok], ratio[ok]
+    if rc.size == 0:
+        return None
+    ucl, row = np.unique(rc, return_inverse=True)
+    ucm, col = np.unique(rm, return_inverse=True)
+    R = sp.csr_matrix((ratio, (row, col)), shape=(ucl.size, ucm.size))
+    Fu = np.asarray(F[ucm], np.float32)
+    g_norm = np.linalg.norm(np.asarray(R @ Fu.astype(np.float64)), axis=1)
+    good = g_norm > 0
+    if not good.all():  # features that cancel out: the view is skipped for those clusters
+        R, ucl = R[good], ucl[good]
+        if ucl.size == 0:
+            return None
+    scale = visible_count[ucl] / members[ucl]
+    return ViewRecord(ucl, R.tocsr(), Fu, scale.astype(np.float64))
+
+
+def rofa(records: Sequence[ViewRecord], m: int, d: int, tau: float = 3.0, method: str = "rofa"):
+    """Aggregate per-view features of M clusters (§4).
+
+    Args:
+        records: the view records of one level.
+        m: cluster count M; d: feature dim D.
+        tau: ROFA's z-score threshold τ_lang.
+        method: 'rofa' or 'mean'.
+
+    Returns:
+        (M, D) float32 unit features (zero rows where unseen), (M,) int32 views, (M,) int32 kept.
+    """
+    n_views = np.zeros(m, np.int64)
+    total = np.zeros((m, d), np.float64)
+    for r in records:
+        n_views[r.clusters] += 1
+        f = r.features()
+        if method == "mean":
+            total[r.clusters] += f
+        else:
+            total[r.clusters] += f / np.linalg.norm(f, axis=1, keepdims=True)
+    if method == "mean":
+        return _unit(total), n_views.astype(np.int32), n_views.astype(np.int32)
+    if method != "rofa":
+        raise InputError(None, f"lift.method must be 'rofa' or 'mean', got {method!r}")
+    # s_i = mean cosine to the others = (u_i·Σu − 1) / (n − 1).
+    scores = []
+    for r in records:
+        f = r.features()
+        u = f / np.linalg.norm(f, axis=1, keepdims=True)
+        nv = n_views[r.clusters]
+        s = (np.einsum("nd,nd->n", u, total[r.clusters]) - 1.0) / np.maximum(nv - 1, 1)
+        scores.append(s)
+    cat_c = np.concatenate([r.clusters for r in records]) if records else np.zeros(0, np.int64)
+    cat_s = np.concatenate(scores) if scores else np.zeros(0)
+    mu = np.bincount(cat_c, weights=cat_s, minlength=m) / np.maximum(n_views, 1)
+    ss = np.bincount(cat_c, weights=(cat_s - mu[cat_c]) ** 2, minlength=m)
+    sigma = np.sqrt(ss / np.maximum(n_views - 1, 1))
+    sigma[n_views < 2] = 0.0
+    kept_sum = np.zeros((m, d), np.float64)
+    n_kept = np.zeros(m, np.int64)
+    for r, s in zip(records, scores):
+        c = r.clusters
+        keep = (sigma[c] <= _SIGMA_ZERO) | (s > mu[c] - tau * sigma[c])
+        kept_sum[c[keep]] += r.features()[keep]
+        n_kept[c[keep]] += 1
+    return _unit(kept_sum), n_views.astype(np.int32), n_kept.astype(np.int32)
+
+
+def _unit(x: np.ndarray) -> np.ndarray:
+    nrm = np.linalg.norm(x, axis=1, keepdims=True)
+    return np.divide(x, nrm, out=np.zeros_like(x), where=nrm > 0).astype(np.float32)
+
+
+def _cache_for(scene, cameras, views, hierarchy, cfg, hierarchy_cfg, render_cfg) -> ViewLabels:
+    keep = hierarchy.keep
+    c = hierarchy.view_labels
+    if c is not None and c.n == keep.size and c.n_views == len(views) and c.visible_weight == cfg.visible_weight:
+        return c
+    sub = scene if keep.size == scene.n else scene.subset(keep)
+    return trace_views(sub, cameras, views, hierarchy_cfg or HierarchyConfig(), render_cfg, None, cfg.visible_weight)
+
+
+def aggregate_features(
+    scene: GaussianScene,
+    cameras: Sequence[Camera],
+    views: Sequence[ViewLanguage],
+    hierarchy: Hierarchy,
+    cfg: LiftConfig | None = None,
+    hierarchy_cfg: HierarchyConfig | None = None,
+    render_cfg: RenderConfig | None = None,
+) -> LiftResult:
+    """Per-level cluster features (paper §3.2 "ROFA", ALGORITHMS.md §4), streaming views.
+
+    Uses the hierarchy's per-view label cache when it matches (same kept set, views and visibility
+    threshold); otherwise rasterises every view once more (with ``hierarchy_cfg``'s codes).
+
+    Args:
+        scene: the input Gaussians; cameras, views: V aligned cameras and language maps.
+        hierarchy: the :class:`Hierarchy` to lift features onto.
+        cfg: lifting settings.
+
+    Returns:
+        A :class:`LiftResult`.
+    """
+    cfg = cfg or LiftConfig()
+    if cfg.method not in ("rofa", "mean"):
+        raise InputError(None, f"lift.method must be 'rofa' or 'mean', got {cfg.method!r}")
+    cache = _cache_for(scene, cameras, views, hierarchy, cfg, hierarchy_cfg, render_cfg)
+    keep = hierarchy.keep
+    n_levels = hierarchy.n_levels
+    cl = [hierarchy.labels[li][keep].astype(np.int64) for li in range(n_levels)]
+    members = [s.astype(np.float64) for s in hierarchy.sizes]
+    records: list[list[ViewRecord]] = [[] for _ in range(n_levels)]
+    dim = None
+    for v in range(len(views)):
+        view = views[v]
+        dim = dim or int(view.features.shape[1])
+        vis = cache.visible_mask(v)
+        for li in range(n_levels):
+            _, F = view.level(SAM_LEVELS[li])
+            vcount = np.bincount(cl[li][vis], minlength=members[li].size).astype(np.float64)
+            idx, lab = cache.labelled(li, v)
+            rec = view_record(idx, lab, cl[li], members[li], vcount, F, cfg.ratio_min)
+            if rec is not None:
+                records[li].append(rec)
+    dim = dim or 0
+    feats, nv, nk = [], [], []
+    for li in range(n_levels):
+        f, a, b = rofa(records[li], members[li].size, dim, cfg.tau_lang, cfg.method)
+        feats.append(f)
+        nv.append(a)
+        nk.append(b)
+    return LiftResult(feats, nv, nk)

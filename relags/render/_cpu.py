@@ -1,0 +1,272 @@
+"""The numba CPU rasteriser: tile binning and front-to-back blending, parallel over 16×16 tiles.
+
+Per-pixel outputs (colour, transmittance, dominant id/weight) belong to one tile and are written
+race-free. Per-Gaussian outputs are accumulated per (tile, Gaussian) PAIR — one slot per entry of the
+tile lists — and reduced per Gaussian afterwards (parallel over Gaussians, through the CSR map
+Gaussian → its pairs), so no two threads ever write the same slot. The trace needs S·Dc floats per
+pair, so it is computed over chunks of tiles whose pair count keeps that buffer bounded.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+TILE = 16
+ALPHA_MIN = 1.0 / 255.0
+ALPHA_MAX = 0.99
+T_MIN = 1e-4
+KIND_3DGS = 0
+KIND_2DGS = 1
+
+
+@nb.njit(cache=True)
+def bin_tiles(order, rect, ntx, nty):
+    """Tile lists in depth order.
+
+    Args:
+        order: (G,) int64 indices of the un-culled Gaussians, sorted by depth (stable).
+        rect: (N, 4) int32 inclusive footprints (u0, u1, v0, v1).
+
+    Returns:
+        tile_off (ntx·nty + 1,) int64 offsets into tile_list (P,) int32 Gaussian ids;
+        gptr (G + 1,) int64 and gpairs (P,) int64: the pair slots of order[j] are
+        gpairs[gptr[j]:gptr[j + 1]].
+    """
+    n_tiles = ntx * nty
+    counts = np.zeros(n_tiles + 1, np.int64)
+    gptr = np.zeros(order.shape[0] + 1, np.int64)
+    for j in range(order.shape[0]):
+        g = order[j]
+        tx0, tx1 = rect[g, 0] // TILE, rect[g, 1] // TILE
+        ty0, ty1 = rect[g, 2] // TILE, rect[g, 3] // TILE
+        for ty in range(ty0, ty1 + 1):
+            for tx in range(tx0, tx1 + 1):
+                counts[ty * ntx + tx + 1] += 1
+        gptr[j + 1] = gptr[j] + (tx1 - tx0 + 1) * (ty1 - ty0 + 1)
+    tile_off = np.cumsum(counts)
+    n_pairs = tile_off[-1]
+    tile_list = np.empty(n_pairs, np.int32)
+    gpairs = np.empty(n_pairs, np.int64)
+    cursor = tile_off[:-1].copy()
+    q = 0
+    for j in range(order.shape[0]):
+        g = order[j]
+        tx0, tx1 = rect[g, 0] // TILE, rect[g, 1] // TILE
+        ty0, ty1 = rect[g, 2] // TILE, rect[g, 3] // TILE
+        for ty in range(ty0, ty1 + 1):
+            for tx in range(tx0, tx1 + 1):
+                t = ty * ntx + tx
+                pos = cursor[t]
+                tile_list[pos] = g
+                gpairs[q] = pos
+                q += 1
+                cursor[t] = pos + 1
+    return tile_off, tile_list, gptr, gpairs
+
+
+@nb.njit(inline="always", cache=True)
+def _alpha_2dgs(x, y, mx, my, M, o, near):
+    """α of a surfel at pixel centre (x, y) (ALGORITHMS.md §1); 0 where it is skipped there.
+
+    M (9,) is the row-major (u, v, 1) → homogeneous-pixel map. The pixel's ray is the intersection
+    of the planes x·M2 − M0 = 0 and y·M2 − M1 = 0 (in (u, v, 1)); their cross product is the hit.
+    """
+    dx = x - mx
+    dy = y - my
+    h0 = x * M[6] - M[0]
+    h1 = x * M[7] - M[1]
+    h2 = x * M[8] - M[2]
+    k0 = y * M[6] - M[3]
+    k1 = y * M[7] - M[4]
+    k2 = y * M[8] - M[5]
+    p0 = h1 * k2 - h2 * k1
+    p1 = h2 * k0 - h0 * k2
+    p2 = h0 * k1 - h1 * k0
+    rho = 2.0 * (dx * dx + dy * dy)
+    depth = M[8]  # the centre's depth where the screen-space low-pass term wins (as 2DGS)
+    if p2 != 0.0:
+        us = p0 / p2
+        vs = p1 / p2
+        rho3d = us * us + vs * vs
+        if rho3d <= rho:
+            rho = rho3d
+            depth = M[6] * us + M[7] * vs + M[8]
+    if depth < near:
+        return 0.0
+    return min(ALPHA_MAX, o * math.exp(-0.5 * rho))
+
+
+@nb.njit(inline="always", cache=True)
+def _span_3dgs(dy, a, b, c, lo):
+    """The dx interval of one pixel row where power = −½(a dx² + 2b dx dy + c dy²) ≥ lo can hold.
+
+    Solves a dx² + 2b dy dx + (c dy² + 2 lo) ≤ 0; empty (1, 0) when the row misses the ellipse.
+    """
+    disc = (b * dy) * (b * dy) - a * (c * dy * dy + 2.0 * lo)
+    if disc < 0.0:
+        return 1.0, 0.0
+    sq = math.sqrt(disc)
+    return (-b * dy - sq) / a, (-b * dy + sq) / a
+
+
+@nb.njit(parallel=True, cache=True)
+def raster_tiles(
+    t_begin, t_end, tile_off, tile_list, ntx, width, height, kind, near,
+    mean2d, params, opac, rect, colors,
+    do_color, do_dom, do_max, do_trace, labels, codes,
+    out_color, out_T, out_dom, out_domw, pair_max, pair_count, pair_trace,
+):  # fmt: skip
+    """Blend tiles t_begin..t_end−1 front to back (ALGORITHMS.md §1).
+
+    Per pixel it writes out_color (H, W, 3) (without background), out_T (H, W) final transmittance,
+    out_dom/out_domw (H, W) first strict argmax of w; per pair slot k: pair_max[k] max w,
+    pair_count[k] pixels with w > 0 and pair_trace[k − tile_off[t_begin], s, :] Σ w·codes[labels[s]].
+
+    Pixels where α < 1/255 are provably skipped without evaluating them: 3DGS rows are cut to the
+    span where the exponent can reach log(1/(255·o)) (minus a 1e-3 margin; every pixel in the span is
+    still tested exactly), 2DGS pixels skip the exponential below that bound.
+    """
+    S = labels.shape[0]
+    Dc = codes.shape[1]
+    base = tile_off[t_begin]
+    for t in nb.prange(t_begin, t_end):
+        k0, k1 = tile_off[t], tile_off[t + 1]
+        tx, ty = t % ntx, t // ntx
+        x0, y0 = tx * TILE, ty * TILE
+        x1, y1 = min(x0 + TILE, width), min(y0 + TILE, height)
+        n_pix = (x1 - x0) * (y1 - y0)
+        T = np.ones(TILE * TILE)
+        done = np.zeros(TILE * TILE, np.bool_)
+        col = np.zeros((TILE * TILE, 3))
+        bestw = np.zeros(TILE * TILE)
+        best = np.full(TILE * TILE, -1, np.int32)
+        M = np.empty(9)
+        n_done = 0
+        for k in range(k0, k1):
+            if n_done == n_pix:
+                break
+            g = tile_list[k]
+            o = np.float64(opac[g])
+            if o < ALPHA_MIN:
+                continue
+            lo = math.log(ALPHA_MIN / o) - 1e-3  # below this exponent α < 1/255
+            mx, my = mean2d[g, 0], mean2d[g, 1]
+            ca, cb, cc = params[g, 0], params[g, 1], params[g, 2]
+            if kind == KIND_2DGS:
+                for q in range(9):
+                    M[q] = params[g, q]
+            u0, u1 = max(rect[g, 0], x0), min(rect[g, 1], x1 - 1)
+            v0, v1 = max(rect[g, 2], y0), min(rect[g, 3], y1 - 1)
+            mw = 0.0
+            cnt = 0
+            for v in range(v0, v1 + 1):
+                y = v + 0.5
+                dy = y - my
+                ua, ub = u0, u1
+                if kind == KIND_3DGS:
+                    s0, s1 = _span_3dgs(dy, ca, cb, cc, lo)
+                    if s0 > s1:
+                        continue
+                    ua = max(ua, math.ceil(mx + s0 - 0.5))
+                    ub = min(ub, math.floor(mx + s1 - 0.5))
+                for u in range(ua, ub + 1):
+                    p = (v - y0) * TILE + (u - x0)
+                    if done[p]:
+                        continue
+                    x = u + 0.5
+                    if kind == KIND_3DGS:
+                        dx = x - mx
+                        power = -0.5 * (ca * dx * dx + cc * dy * dy) - cb * dx * dy
+                        if power < lo or power > 0.0:
+                            continue
+                        alpha = min(ALPHA_MAX, o * math.exp(power))
+                    else:
+                        alpha = _alpha_2dgs(x, y, mx, my, M, o, near)
+                    if alpha < ALPHA_MIN:
+                        continue
+                    t_next = T[p] * (1.0 - alpha)
+                    if t_next < T_MIN:
+                        done[p] = True
+                        n_done += 1
+                        continue
+                    w = alpha * T[p]
+                    T[p] = t_next
+                    if do_color:
+                        col[p, 0] += w * colors[g, 0]
+                        col[p, 1] += w * colors[g, 1]
+                        col[p, 2] += w * colors[g, 2]
+                    if do_dom and w > bestw[p]:
+                        bestw[p] = w
+                        best[p] = g
+                    if w > mw:
+                        mw = w
+                    cnt += 1
+                    if do_trace:
+                        for s in range(S):
+                            lab = labels[s, v, u]
+                            if lab >= 0:
+                                for d in range(Dc):
+                                    pair_trace[k - base, s, d] += w * codes[lab, d]
+            if do_max:
+                pair_max[k] = mw
+            if do_trace:
+                pair_count[k] = cnt
+        for v in range(y0, y1):
+            for u in range(x0, x1):
+                p = (v - y0) * TILE + (u - x0)
+                out_T[v, u] = T[p]
+                if do_color:
+                    out_color[v, u, 0] = col[p, 0]
+                    out_color[v, u, 1] = col[p, 1]
+                    out_color[v, u, 2] = col[p, 2]
+                if do_dom:
+                    out_dom[v, u] = best[p]
+                    out_domw[v, u] = bestw[p]
+
+
+@nb.njit(parallel=True, cache=True)
+def reduce_max(order, gptr, gpairs, pair_max, n):
+    """(n,) float32 per-Gaussian max over its pair slots (0 for Gaussians in no tile)."""
+    out = np.zeros(n, np.float32)
+    for j in nb.prange(order.shape[0]):
+        m = 0.0
+        for q in range(gptr[j], gptr[j + 1]):
+            m = max(m, pair_max[gpairs[q]])
+        out[order[j]] = m
+    return out
+
+
+@nb.njit(parallel=True, cache=True)
+def reduce_count(order, gptr, gpairs, pair_count, n):
+    """(n,) int32 per-Gaussian sum of its pair counts."""
+    out = np.zeros(n, np.int32)
+    for j in nb.prange(order.shape[0]):
+        c = 0
+        for q in range(gptr[j], gptr[j + 1]):
+            c += pair_count[gpairs[q]]
+        out[order[j]] = c
+    return out
+
+
+@nb.njit(parallel=True, cache=True)
+def reduce_trace_chunk(order, gptr, gpairs, cursor, k_begin, k_end, pair_trace, trace):
+    """Add the chunk's pair partial sums (slots k_begin..k_end−1) into trace (S, N, Dc).
+
+    A Gaussian's slots in gpairs increase with the tile index, so ``cursor`` (G,) walks each
+    Gaussian's slots forward chunk by chunk.
+    """
+    S, Dc = trace.shape[0], trace.shape[2]
+    for j in nb.prange(order.shape[0]):
+        g = order[j]
+        q = cursor[j]
+        end = gptr[j + 1]
+        while q < end and gpairs[q] < k_end:
+            k = gpairs[q] - k_begin
+            for s in range(S):
+                for d in range(Dc):
+                    trace[s, g, d] += pair_trace[k, s, d]
+            q += 1
+        cursor[j] = q

@@ -1,0 +1,189 @@
+"""Scene graphs drawn as graphs: nodes at their (projected or top-down) 3-D centres, labelled with
+a class name; directed edges labelled with their top predicate and its score.
+
+Every artist carries a ``gid`` so that a drawing can be checked without looking at pixels:
+``node:<id>`` (a circle), ``node-label:<id>``, ``edge:<src>-><dst>`` (an arrow) and
+``edge-label:<src>-><dst>``.
+"""
+
+from __future__ import annotations
+
+from typing import Mapping, Sequence
+
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle, FancyArrowPatch
+
+from relags.scene import Camera
+from relags.viz.colors import cluster_colors
+from relags.viz.layout import projected, separate, top_down
+
+ARC = 0.18
+"""Curvature of the edge arrows (arc3 rad): a→b and b→a bend to opposite sides."""
+LABEL_T = 0.4
+"""Where along its arc (0 = source, 1 = target) an edge's label sits."""
+
+
+def edge_label(predicates: Sequence[str], scores: Sequence[float]) -> str:
+    """``"<top predicate> <score>"`` of one edge (``"?"`` when it has none).
+
+    >>> edge_label(["standing on", "close by"], [0.812, 0.5])
+    'standing on 0.81'
+    """
+    if len(predicates) == 0:
+        return "?"
+    return f"{predicates[0]} {float(scores[0]):.2f}" if len(scores) else str(predicates[0])
+
+
+def draw_graph(
+    node_ids: Sequence[int],
+    node_labels: Sequence[str],
+    pos: np.ndarray,
+    src: Sequence[int],
+    dst: Sequence[int],
+    edge_labels: Sequence[str],
+    title: str = "",
+    size_in: float = 6.0,
+    salt: int = 0,
+) -> Figure:
+    """Draw a directed graph.
+
+    Args:
+        node_ids: M node ids (cluster ids; they pick the node colours from the stable palette).
+        node_labels: M node texts.
+        pos: (M, 2) node positions (any units; the axes keep them to scale).
+        src, dst: E node ids (values of ``node_ids``) per edge.
+        edge_labels: E edge texts.
+        title: figure title.
+        size_in: figure side in inches.
+        salt: palette salt (see :func:`relags.viz.colors.cluster_colors`).
+
+    Returns:
+        The figure: M circles, M node labels, E arrows and E edge labels (see the module gids).
+    """
+    ids = [int(i) for i in node_ids]
+    at = {n: i for i, n in enumerate(ids)}
+    pos = np.asarray(pos, np.float64).reshape(len(ids), 2)
+    ext = np.ptp(pos, axis=0) if len(ids) > 1 else np.ones(2)
+    span = float(ext.max()) if ext.max() > 0 else 1.0
+    r = 0.03 * span
+    if len(ids):
+        pad = np.array([5.0, 3.0]) * r  # room for the labels
+        lo, hi = pos.min(axis=0) - pad, pos.max(axis=0) + pad
+    else:
+        lo, hi = np.zeros(2), np.ones(2)
+    aspect = float(np.clip((hi[1] - lo[1]) / max(hi[0] - lo[0], 1e-12), 0.35, 1.2))
+    top = 0.4 if title else 0.1
+    fig = Figure(figsize=(size_in, size_in * aspect + top))
+    ax = fig.add_axes((0.01, 0.01, 0.98, 1.0 - top / fig.get_figheight() - 0.01))
+    ax.set_aspect("equal")
+    ax.set_axis_off()
+    if title:
+        fig.suptitle(title, fontsize=9, y=1.0 - 0.05 / fig.get_figheight(), va="top")
+    colors = cluster_colors(np.asarray(ids, np.int64), salt) / 255.0
+    for n, (x, y), c, text in zip(ids, pos, colors, node_labels):
+        ax.add_patch(Circle((x, y), r, facecolor=c, edgecolor="black", linewidth=0.6, zorder=3, gid=f"node:{n}"))
+        ax.text(x, y + 1.4 * r, str(text), ha="center", va="bottom", fontsize=7, zorder=5, gid=f"node-label:{n}")
+    for s, d, text in zip(src, dst, edge_labels):
+        s, d = int(s), int(d)
+        p, q = pos[at[s]], pos[at[d]]
+        dx, dy = q - p
+        u = np.array([dx, dy]) / max(float(np.hypot(dx, dy)), 1e-12)
+        a, b = p + r * u, q - r * u  # from circle edge to circle edge, so the head stays visible
+        ax.add_patch(
+            FancyArrowPatch(tuple(a), tuple(b), arrowstyle="-|>", mutation_scale=9, connectionstyle=f"arc3,rad={ARC}",
+                            shrinkA=0, shrinkB=0, linewidth=0.7, color="0.35", zorder=2, gid=f"edge:{s}->{d}")
+        )  # fmt: skip
+        ctrl = (p + q) / 2 + ARC * np.array([dy, -dx])  # arc3's control point
+        t = LABEL_T  # off the middle, so the labels of a→b and b→a do not cover each other
+        mid = (1 - t) ** 2 * p + 2 * t * (1 - t) * ctrl + t**2 * q
+        ax.text(mid[0], mid[1], text, ha="center", va="center", fontsize=6, color="0.15", zorder=4,
+                bbox={"boxstyle": "round,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.7}, gid=f"edge-label:{s}->{d}")  # fmt: skip
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    return fig
+
+
+def _level(clusters: pd.DataFrame, level: int) -> pd.DataFrame:
+    return clusters[clusters["level"] == level].sort_values("cluster_id").reset_index(drop=True)
+
+
+def top_ancestors(clusters: pd.DataFrame, level: int) -> np.ndarray:
+    """(M_level,) int64: for each cluster of ``level``, its ancestor at the top level."""
+    top = int(clusters["level"].max())
+    anc = _level(clusters, level)["cluster_id"].to_numpy(np.int64)
+    for lv in range(level, top):
+        par = _level(clusters, lv)["parent_id"].to_numpy(np.int64)
+        anc = par[anc]
+    return anc
+
+
+def _layout(centers: np.ndarray, camera: Camera | None) -> np.ndarray:
+    return separate(projected(centers, camera) if camera is not None else top_down(centers))
+
+
+def graph_figure(
+    clusters: pd.DataFrame,
+    edges: pd.DataFrame,
+    level: int | None = None,
+    nodes: Sequence[int] | None = None,
+    names: Mapping[tuple[int, int], str] | None = None,
+    camera: Camera | None = None,
+    title: str | None = None,
+) -> Figure:
+    """The scene graph of one level: one node per cluster, one arrow per edge between them.
+
+    Args:
+        clusters: ``clusters.parquet`` rows (level, cluster_id, parent_id, n_gaussians, centroid).
+        edges: ``edges.parquet`` rows (level, src, dst, predicates, scores).
+        level: the level (default: the top level, i.e. the inter-object graph).
+        nodes: the cluster ids to draw (default: every non-empty cluster of the level); only edges
+            with both ends among them are drawn.
+        names: (level, cluster) → class name; nodes are labelled ``"<name> #<id>"`` (``"#<id>"``
+            without a name).
+        camera: lay nodes out at their centres projected into this camera (default: top-down).
+        title: figure title (default: a description with the counts).
+    """
+    level = int(clusters["level"].max()) if level is None else int(level)
+    lv = _level(clusters, level)
+    if nodes is None:
+        nodes = lv.loc[lv["n_gaussians"] > 0, "cluster_id"].to_numpy(np.int64)
+    nodes = np.asarray(nodes, np.int64)
+    centers = np.stack(lv["centroid"].to_list()).astype(np.float64)[nodes] if len(nodes) else np.zeros((0, 3))
+    e = edges[edges["level"] == level] if len(edges) else edges
+    keep = np.isin(e["src"].to_numpy(np.int64), nodes) & np.isin(e["dst"].to_numpy(np.int64), nodes) if len(e) else []
+    e = e[keep] if len(e) else e
+    s = e["src"].to_numpy(np.int64) if len(e) else np.zeros(0, np.int64)
+    d = e["dst"].to_numpy(np.int64) if len(e) else np.zeros(0, np.int64)
+    pos = _layout(centers, camera)
+    names = names or {}
+    labels = [f"{names[(level, int(n))]} #{n}" if (level, int(n)) in names else f"#{n}" for n in nodes]
+    elabels = [edge_label(p, sc) for p, sc in zip(e["predicates"], e["scores"])] if len(e) else []
+    if title is None:
+        title = f"level {level}: {len(nodes)} nodes, {len(elabels)} edges"
+    return draw_graph(nodes, labels, pos, s, d, elabels, title=title, salt=0)
+
+
+def object_graph_figure(
+    clusters: pd.DataFrame,
+    edges: pd.DataFrame,
+    obj: int,
+    part_level: int = 2,
+    names: Mapping[tuple[int, int], str] | None = None,
+    camera: Camera | None = None,
+) -> Figure:
+    """One object's intra-object graph: its parts at ``part_level`` and the edges among them.
+
+    Args:
+        obj: the object's cluster id at the top level.
+        part_level: the level of the parts (``GraphConfig.intra_level``, 2 by default).
+        (others as :func:`graph_figure`)
+    """
+    anc = top_ancestors(clusters, part_level)
+    lv = _level(clusters, part_level)
+    parts = lv["cluster_id"].to_numpy(np.int64)[(anc == int(obj)) & (lv["n_gaussians"].to_numpy() > 0)]
+    top = int(clusters["level"].max())
+    nm = (names or {}).get((top, int(obj)), "")
+    title = f"object #{obj}{' ' + nm if nm else ''}: {len(parts)} parts at level {part_level}"
+    return graph_figure(clusters, edges, part_level, parts, names, camera, title)

@@ -1,0 +1,142 @@
+"""Level merging (§3d): primitive neighbourhoods, adjacency, region growing and small-region merging
+against the loop references in tests/reference/hierarchy_merge.py, and planted merges."""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from reference.hierarchy_merge import adjacency_loop, merge_small_loop, neighbourhoods, region_grow_loop  # noqa: E402
+
+from relags.hierarchy import _graph  # noqa: E402
+from relags.hierarchy._views import ViewLabels  # noqa: E402
+from relags.hierarchy.knn import knn_points  # noqa: E402
+from relags.hierarchy.merge import merge_levels, primitive_adjacency, primitive_graph  # noqa: E402
+
+
+def _random_setup(seed=0, n=240, n_prim=30, n_views=5):
+    rng = np.random.default_rng(seed)
+    pts = rng.uniform(0, 1, (n, 3))
+    # Primitives = spatial cells so that the adjacency is local, with a few random reassignments.
+    prim = (np.floor(pts[:, 0] * 5) * 6 + np.floor(pts[:, 1] * 6)).astype(np.int64)
+    prim[rng.random(n) < 0.03] = rng.integers(0, n_prim, 1)
+    _, prim = np.unique(prim, return_inverse=True)
+    nbr = knn_points(pts, 8).index
+    views = []
+    for _ in range(n_views):
+        lab = (np.floor(pts[:, 0] * rng.integers(1, 4)) + 3 * np.floor(pts[:, 1] * 2)).astype(np.int64)
+        lab[rng.random(n) < 0.25] = -1
+        views.append(lab)
+    vis = [np.ones(n, bool)] * n_views
+    return pts, prim, int(prim.max()) + 1, nbr, views, ViewLabels.from_dense([views], vis)
+
+
+def _csr_to_sets(g, hop):
+    out = [set() for _ in range(g.n)]
+    for s in range(g.n):
+        for e in range(g.indptr[s], g.indptr[s + 1]):
+            if g.hop[e] == hop:
+                out[s].add(int(g.nbr[e]))
+    return out
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_primitive_graph_has_the_one_and_two_hop_sets_of_the_reference(seed):
+    _, prim, p, nbr, _, _ = _random_setup(seed)
+    g = primitive_graph(nbr, prim, p)
+    hop1, hop2 = neighbourhoods(nbr, prim, p)
+    assert _csr_to_sets(g, 1) == hop1
+    assert _csr_to_sets(g, 2) == hop2
+    assert (g.ps < g.pt).all()
+    for s in range(p):
+        row = g.nbr[g.indptr[s] : g.indptr[s + 1]]
+        assert (np.diff(row) > 0).all(), "rows sorted, no duplicates"
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_adjacency_matches_the_per_view_per_pair_loop(seed):
+    _, prim, p, nbr, views, cache = _random_setup(seed)
+    g = primitive_graph(nbr, prim, p)
+    sizes = np.bincount(prim, minlength=p)
+    fast = primitive_adjacency(g, prim, sizes, cache, 0)
+    pairs = list(zip(g.ps.tolist(), g.pt.tolist()))
+    ref = adjacency_loop(prim, p, views, pairs)
+    for s in range(p):
+        for e in range(g.indptr[s], g.indptr[s + 1]):
+            np.testing.assert_allclose(fast[e], ref[(s, int(g.nbr[e]))], rtol=1e-9, atol=1e-12)
+    assert 0 < fast.min() or (fast == 0).any()
+    assert fast.max() <= 1 + 1e-12 and fast.max() > 0.5
+
+
+def _grow_inputs(seed):
+    _, prim, p, nbr, views, cache = _random_setup(seed)
+    g = primitive_graph(nbr, prim, p)
+    sizes = np.bincount(prim, minlength=p)
+    adj = primitive_adjacency(g, prim, sizes, cache, 0)
+    hop1, hop2 = neighbourhoods(nbr, prim, p)
+    adj_d = {(s, int(g.nbr[e])): float(adj[e]) for s in range(p) for e in range(g.indptr[s], g.indptr[s + 1])}
+    return g, sizes, adj, hop1, hop2, adj_d
+
+
+@pytest.mark.parametrize("seed,thres", [(0, 0.9), (1, 0.7), (2, 0.5), (3, 0.8)])
+def test_region_growing_matches_the_reference(seed, thres):
+    g, sizes, adj, hop1, hop2, adj_d = _grow_inputs(seed)
+    region, m = _graph.region_grow(g.indptr, g.nbr, g.hop, adj, sizes.astype(np.float64), thres)
+    ref, mr = region_grow_loop(hop1, hop2, adj_d, sizes.tolist(), thres)
+    assert m == mr
+    np.testing.assert_array_equal(region, ref)
+
+
+@pytest.mark.parametrize("seed,thres,min_gauss", [(0, 0.9, 20), (1, 0.95, 30), (2, 0.99, 40)])
+def test_small_region_merging_matches_the_reference(seed, thres, min_gauss):
+    g, sizes, adj, hop1, hop2, adj_d = _grow_inputs(seed)
+    region, m = _graph.region_grow(g.indptr, g.nbr, g.hop, adj, sizes.astype(np.float64), thres)
+    fast, mf = _graph.merge_small(region.copy(), m, g.indptr, g.nbr, g.hop, adj, sizes, 2, min_gauss)
+    ref, mr = merge_small_loop(region.tolist(), hop1, adj_d, sizes.tolist(), 2, min_gauss)
+    assert mf == mr and mf < m, "the planted thresholds leave small regions to merge"
+    np.testing.assert_array_equal(fast, ref)
+
+
+def test_small_regions_without_a_non_pending_neighbour_stay_their_own_clusters():
+    # Three primitives: 0 and 1 adjacent and both tiny; 2 isolated and tiny. Nothing can merge.
+    indptr = np.array([0, 1, 2, 2])
+    nbr = np.array([1, 0])
+    hop = np.array([1, 1], np.int8)
+    adj = np.array([0.0, 0.0])
+    sizes = np.array([3, 4, 5])
+    region = np.array([0, 1, 2])
+    out, m = _graph.merge_small(region, 3, indptr, nbr, hop, adj, sizes, 2, 20)
+    assert m == 3 and out.tolist() == [0, 1, 2]
+
+
+def test_planted_two_objects_with_consistent_masks_merge_into_two_regions():
+    # Two rows of Gaussians far apart, each split into 4 superpoints; every view labels each object
+    # with one mask, so level 1 merges each object's superpoints and keeps the objects apart.
+    rng = np.random.default_rng(0)
+    a = np.c_[np.linspace(0, 1, 80), np.zeros(80), np.zeros(80)]
+    b = a + [0, 0.3, 0]
+    pts = np.concatenate([a, b]) + rng.normal(0, 1e-3, (160, 3))
+    sp = np.repeat(np.arange(8), 20)
+    nbr = knn_points(pts, 8).index
+    obj = np.repeat([0, 1], 80)
+    dense = [np.where(rng.random(160) < 0.8, obj + 2 * (v % 2), -1) for v in range(6)]
+    cache = ViewLabels.from_dense([dense] * 3, [np.ones(160, bool)] * 6)
+    labels, parents = merge_levels(sp, nbr, cache, (0.9, 0.7, 0.7))
+    assert labels[0].max() == 1
+    np.testing.assert_array_equal(labels[0], obj)
+    np.testing.assert_array_equal(labels[2], obj)
+    assert [p.tolist() for p in parents] == [[0, 1], [0, 1]]
+
+
+def test_merge_levels_nest_and_are_deterministic():
+    _, prim, p, nbr, views, _ = _random_setup(4)
+    cache = ViewLabels.from_dense([views, views[::-1], views[1:] + views[:1]], [np.ones(prim.size, bool)] * 5)
+    l1, p1 = merge_levels(prim, nbr, cache, (0.9, 0.7, 0.7))
+    l2, p2 = merge_levels(prim, nbr, cache, (0.9, 0.7, 0.7))
+    for a, b in zip(l1, l2):
+        np.testing.assert_array_equal(a, b)
+    for li in range(2):
+        np.testing.assert_array_equal(p1[li][l1[li]], l1[li + 1])
+        assert l1[li + 1].max() <= l1[li].max()

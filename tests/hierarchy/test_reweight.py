@@ -1,0 +1,85 @@
+"""Code labels and SAM-guided edge reweighting (§3b) against loop references, and planted votes."""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from reference.hierarchy_graph import labels_loop, votes_loop  # noqa: E402
+
+from relags.hierarchy._labels import assign_labels, label_map, random_codes  # noqa: E402
+from relags.hierarchy.knn import knn_points  # noqa: E402
+from relags.hierarchy.reweight import EdgeVotes, reweight_distances  # noqa: E402
+
+
+def _mixed_traces(n, codes, rng):
+    """Traces that mix a dominant code with noise from others (some pure, some ambiguous)."""
+    k1 = codes.shape[0]
+    w = rng.random((n, k1)) ** 6
+    w[np.arange(n), rng.integers(0, k1, n)] += rng.uniform(0, 3, n)
+    return (w @ codes).astype(np.float32)
+
+
+def test_labels_match_the_loop_reference_including_background_and_threshold():
+    rng = np.random.default_rng(0)
+    codes = random_codes(12, 20, seed=0, view=3, level=1)
+    trace = _mixed_traces(500, codes, rng)
+    reached = rng.random(500) > 0.2
+    trace[~reached] = 0
+    for tau in (0.5, 0.85):
+        fast = assign_labels(trace, codes, reached, tau)
+        ref = labels_loop(trace, codes, reached, tau)
+        np.testing.assert_array_equal(fast, ref)
+    fast = assign_labels(trace, codes, reached, 0.85)
+    assert (fast == -1).sum() > 50 and (fast >= 0).sum() > 50, "the planted mix must exercise both outcomes"
+    assert not np.any(fast == 12), "the background code never becomes a label"
+
+
+def test_codes_are_unit_seeded_and_differ_per_view_and_level():
+    a = random_codes(5, 20, 0, 1, 0)
+    np.testing.assert_allclose(np.linalg.norm(a, axis=1), 1, rtol=1e-6)
+    np.testing.assert_array_equal(a, random_codes(5, 20, 0, 1, 0))
+    assert not np.allclose(a, random_codes(5, 20, 0, 2, 0))
+    assert not np.allclose(a, random_codes(5, 20, 0, 1, 1))
+    m = label_map(np.array([[0, -1], [4, 2]]), 5, 10)
+    assert m.tolist() == [[10, 15], [14, 12]]
+
+
+def test_edge_votes_match_the_loop_reference_over_several_views():
+    rng = np.random.default_rng(1)
+    pts = rng.uniform(0, 1, (150, 3))
+    g = knn_points(pts, 6, radius=0.3)
+    views = []
+    for _ in range(4):
+        labels = rng.integers(-1, 3, 150)
+        reached = rng.random(150) > 0.3
+        labels[~reached] = -1
+        depth = rng.uniform(1, 12, 150).astype(np.float32)
+        views.append((labels, reached, depth))
+    votes = EdgeVotes(g)
+    for lab, rea, dep in views:
+        votes.add_view(lab, rea, dep)
+    neg, pos = votes_loop(g.index, views)
+    np.testing.assert_allclose(votes.neg, neg, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(votes.pos, pos, rtol=1e-5, atol=1e-6)
+    assert neg.sum() > 0 and pos.sum() > 0
+
+
+def test_planted_votes_push_apart_differently_masked_neighbours():
+    # Two points, neighbours of each other, in different masks at depth 3 (f = 1) over 40 views.
+    g = knn_points(np.array([[0.0, 0, 0], [0.1, 0, 0], [5.0, 0, 0]]), 1, radius=1.0)
+    votes = EdgeVotes(g)
+    for _ in range(40):
+        votes.add_view(np.array([0, 1, 0]), np.array([True, True, True]), np.array([3.0, 7.0, 3.0], np.float32))
+    # i = 0 votes with f = 1, i = 1 (depth 7) with f = 1 / (1 + 2).
+    np.testing.assert_allclose(votes.neg[:2, 0], [40.0, 40.0 / 3.0], rtol=1e-5)
+    d2 = reweight_distances(g.sqdist, votes.neg, votes.pos)
+    # neg clamps to 25: d' = 0.01 + 0.1 * 25 for i = 0.
+    np.testing.assert_allclose(d2[0, 0], 0.01 + 2.5, rtol=1e-5)
+    np.testing.assert_allclose(d2[1, 0], 0.01 + 0.1 * 40 / 3, rtol=1e-5)
+
+
+def test_same_mask_votes_shrink_distances_but_never_below_zero():
+    d2 = reweight_distances(np.array([[0.3, 1.0]]), np.zeros((1, 2)), np.array([[100.0, 10.0]]))
+    np.testing.assert_allclose(d2, [[0.0, 0.8]], atol=1e-7)

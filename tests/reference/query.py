@@ -1,0 +1,56 @@
+"""Slow, plainly recursive reference of relags.query.tree_search (Alg. 1 as ALGORITHMS.md §6 states it)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def cos(a, b):
+    na, nb = math.sqrt(float(np.dot(a, a))), math.sqrt(float(np.dot(b, b)))
+    if na == 0 or nb == 0:
+        return 0.0
+    return float(np.dot(a, b)) / (na * nb)
+
+
+def tree_search_ref(text, features, labels, parents, sizes, top_roots=10, min_root_size=50, keep_roots=5, min_frac=0.01):
+    L = len(features)
+    score = [[cos(f, text) for f in feats] for feats in features]
+
+    def children(lv, c):  # lv 0-based
+        return [k for k in range(len(parents[lv - 1])) if parents[lv - 1][k] == c]
+
+    def go(lv, c):
+        if lv == 0:
+            return [(lv, c)]
+        better = [
+            k
+            for k in children(lv, c)
+            if sizes[lv - 1][k] >= min_frac * sizes[lv][c] and score[lv - 1][k] > score[lv][c]
+        ]
+        if not better:
+            return [(lv, c)]
+        out = []
+        for k in better:
+            out += go(lv - 1, k)
+        return out
+
+    order = sorted(range(len(features[L - 1])), key=lambda r: -score[L - 1][r])[:top_roots]
+    roots = [r for r in order if sizes[L - 1][r] > min_root_size][:keep_roots]
+    found = []
+    for r in roots:
+        found += go(L - 1, r)
+    found.sort(key=lambda x: (-score[x[0]][x[1]], x[0], x[1]))
+    s = [score[lv][c] for lv, c in found]
+    if len(s) <= 1:
+        keep = len(s)
+    else:
+        drops = [s[i] - s[i + 1] for i in range(len(s) - 1)]
+        big = max(drops)
+        keep = len(s) if big <= 0 else drops.index(big) + 1
+    chosen = found[:keep]
+    gauss = sorted(
+        {i for i in range(len(labels[0])) for lv, c in chosen if labels[lv][i] == c}
+    )
+    return [(lv + 1, c, score[lv][c]) for lv, c in chosen], gauss

@@ -1,0 +1,54 @@
+"""Slow, obviously-correct references for ROFA lifting (§4): the cluster × mask ratio, the view
+features and ROFA itself, with per-cluster Python loops over dense per-view arrays."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def view_features_loop(clusters, labels, visible, F, ratio_min=0.3):
+    """{cluster: f_m} for one view, from dense (N,) labels (−1 none) and (N,) visibility."""
+    out = {}
+    m = int(clusters.max()) + 1
+    for c in range(m):
+        members = [i for i in range(len(clusters)) if clusters[i] == c]
+        labelled = [i for i in members if labels[i] >= 0]
+        if not labelled:
+            continue
+        g = np.zeros(F.shape[1])
+        for k in range(F.shape[0]):
+            ratio = sum(1 for i in labelled if labels[i] == k) / len(labelled)
+            if ratio >= ratio_min:
+                g += ratio * F[k].astype(np.float64)
+        nv = sum(1 for i in members if visible[i])
+        ng = math.sqrt(float(g @ g))
+        if ng == 0 or nv == 0:
+            continue
+        out[c] = g / ng * (nv / len(members))
+    return out
+
+
+def rofa_loop(feats, tau=3.0):
+    """(feature, kept count) from a cluster's list of view features."""
+    n = len(feats)
+    if n == 0:
+        return None, 0
+    if n == 1:
+        keep = [0]
+    else:
+        units = [f / math.sqrt(float(f @ f)) for f in feats]
+        s = []
+        for i in range(n):
+            s.append(sum(float(units[i] @ units[j]) for j in range(n) if j != i) / (n - 1))
+        mu = sum(s) / n
+        sigma = math.sqrt(sum((x - mu) ** 2 for x in s) / (n - 1))
+        keep = list(range(n)) if sigma <= 1e-6 else [i for i in range(n) if s[i] > mu - tau * sigma]
+    total = sum(feats[i] for i in keep)
+    return total / math.sqrt(float(total @ total)), len(keep)
+
+
+def mean_loop(feats):
+    total = sum(feats)
+    return total / math.sqrt(float(total @ total))

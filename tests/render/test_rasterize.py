@@ -1,0 +1,167 @@
+"""The numba rasteriser against the per-pixel reference (tests/reference/raster.py), and planted cases."""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _render_scenes import camera, random_scene  # noqa: E402
+from reference.raster import rasterize_reference  # noqa: E402
+
+import relags.render.raster as rz  # noqa: E402
+from relags.render import max_contribution, rasterize  # noqa: E402
+from relags.scene import GaussianScene  # noqa: E402
+
+BG = (0.1, 0.2, 0.3)
+
+
+def _labels_codes(h=24, w=32, s=2, c=5, dc=4, seed=0):
+    rng = np.random.default_rng(seed)
+    codes = rng.normal(size=(c, dc))
+    codes /= np.linalg.norm(codes, axis=1, keepdims=True)  # unit codes, as in mask voting (§3b)
+    return rng.integers(-1, c, (s, h, w)).astype(np.int32), codes.astype(np.float32)
+
+
+def _compare(scene, cam, labels=None, codes=None):
+    trace = None if labels is None else (labels, codes)
+    r = rasterize(scene, cam, color=True, dominant=True, max_weight=True, trace=trace, background=BG)
+    ref = rasterize_reference(scene, cam, labels, codes, background=BG)
+    np.testing.assert_allclose(r.color, ref["color"], rtol=0, atol=1e-4)
+    np.testing.assert_allclose(r.alpha, ref["alpha"], rtol=0, atol=1e-4)
+    np.testing.assert_allclose(r.max_weight, ref["max_weight"], rtol=0, atol=1e-5)
+    np.testing.assert_allclose(r.dominant_weight, ref["dominant_weight"], rtol=0, atol=1e-5)
+    np.testing.assert_allclose(r.depth, ref["depth"], rtol=1e-6, atol=1e-6)
+    assert np.array_equal(r.dominant_id, ref["dominant_id"])  # random scenes: no exact ties
+    if labels is not None:
+        # sums over hundreds of pixels stored as float32: allow 1e-6 relative on top of 1e-5
+        np.testing.assert_allclose(r.trace, ref["trace"], rtol=1e-6, atol=1e-5)
+        assert np.array_equal(r.trace_count, ref["trace_count"])
+    return r, ref
+
+
+@pytest.mark.parametrize("kind", ["3dgs", "2dgs"])
+@pytest.mark.parametrize("degree", [0, 3])
+def test_fast_path_matches_reference_on_a_sparse_random_scene(kind, degree):
+    labels, codes = _labels_codes()
+    r, ref = _compare(random_scene(40, kind, degree, seed=1), camera(), labels, codes)
+    assert (ref["max_weight"] > 0).sum() >= 20 and (ref["dominant_id"] >= 0).sum() > 100
+
+
+@pytest.mark.parametrize("kind", ["3dgs", "2dgs"])
+@pytest.mark.parametrize("degree", [0, 3])
+def test_fast_path_matches_reference_where_pixels_saturate_and_stop_early(kind, degree):
+    scene = random_scene(40, kind, degree, seed=2, spread=0.8, scale=(0.2, 0.7))
+    scene = GaussianScene(scene.means, scene.scales, scene.quats, np.full(40, 0.95, np.float32), scene.sh, kind=kind)
+    labels, codes = _labels_codes(seed=3)
+    r, ref = _compare(scene, camera(), labels, codes)
+    # planted: stacked opaque splats drive T below 1e-4, so the early stop is exercised
+    assert (ref["alpha"] > 1 - 1e-3).sum() > 50
+
+
+@pytest.mark.parametrize("kind", ["3dgs", "2dgs"])
+def test_gaussians_behind_the_camera_or_outside_the_image_contribute_nothing(kind):
+    base = random_scene(30, kind, 3, seed=4)
+    means = base.means.copy()
+    means[:8, 2] = -4.0 + np.linspace(-1.0, 0.2, 8)  # camera at z=-4 looking +z: depth -1 .. 0.2
+    means[8:14, 0] = np.linspace(6.0, 30.0, 6)  # far right of the image
+    means[14:16, 2] = -4.0 + np.array([0.25, 0.4])  # just in front of the near plane
+    scene = GaussianScene(means, base.scales, base.quats, base.opacities, base.sh, kind=kind)
+    labels, codes = _labels_codes(seed=5)
+    r, ref = _compare(scene, camera(), labels, codes)
+    assert np.all(r.max_weight[:8] == 0) and np.all(r.trace_count[:8] == 0)
+    assert np.all(r.depth[:8] <= 0.2 + 1e-6)
+    assert np.all(r.max_weight[10:14] == 0)
+
+
+def test_a_view_that_sees_nothing_is_empty():
+    cam = camera(eye=(0.0, 0.0, -4.0), target=(0.0, 0.0, -8.0))  # looking away from the scene
+    scene = random_scene(40, "3dgs", 0, seed=6)
+    labels, codes = _labels_codes()
+    r = rasterize(scene, cam, dominant=True, max_weight=True, trace=(labels, codes), background=BG)
+    assert np.all(r.alpha == 0) and np.all(r.dominant_id == -1) and np.all(r.max_weight == 0)
+    assert np.allclose(r.color, np.broadcast_to(BG, r.color.shape)) and not r.trace.any()
+    empty = scene.subset(np.zeros(0, np.int64))
+    r0 = rasterize(empty, camera(), dominant=True, max_weight=True, trace=(labels, codes))
+    assert r0.max_weight.shape == (0,) and r0.trace.shape == (2, 0, 4) and np.all(r0.dominant_id == -1)
+
+
+def _two_splats(kind, depths, opac, colors):
+    n = len(depths)
+    means = np.array([[0.0, 0.0, d] for d in depths], np.float32)
+    ns = 3 if kind == "3dgs" else 2
+    scales = np.full((n, ns), 0.5, np.float32)
+    quats = np.tile(np.array([1.0, 0, 0, 0], np.float32), (n, 1))
+    sh = ((np.asarray(colors, np.float32) - 0.5) / 0.28209479177387814)[:, None, :]
+    return GaussianScene(means, scales, quats, np.asarray(opac, np.float32), sh, kind=kind)
+
+
+@pytest.mark.parametrize("kind", ["3dgs", "2dgs"])
+def test_an_opaque_splat_in_front_hides_the_one_behind(kind):
+    # index 0 is BEHIND (depth 6) and red; index 1 in front (depth 5) and green, nearly opaque
+    scene = _two_splats(kind, [2.0, 1.0], [0.9, 0.99], [[1, 0, 0], [0, 1, 0]])
+    cam = camera(eye=(0.0, 0.0, -4.0), pp=(0.5, 0.5))  # centres project onto pixel (16, 12)'s centre
+    r = rasterize(scene, cam, dominant=True, max_weight=True)
+    c = (12, 16)
+    assert r.dominant_id[c] == 1
+    np.testing.assert_allclose(r.dominant_weight[c], 0.99, atol=1e-5)
+    # at the centre the one behind gets T = 0.01, w = 0.9 · 0.01
+    np.testing.assert_allclose(r.color[c], [0.9 * 0.01, 0.99, 0.0], atol=1e-4)
+    np.testing.assert_allclose(r.max_weight[1], 0.99, atol=1e-6)
+    assert np.all(np.isin(r.dominant_id, [-1, 1]))
+
+
+def test_equal_depths_blend_in_index_order():
+    # planted tie: identical centres and opacities; index order decides, w0 = 0.6 > w1 = 0.24
+    scene = _two_splats("3dgs", [1.0, 1.0], [0.6, 0.6], [[1, 0, 0], [0, 0, 1]])
+    r = rasterize(scene, camera(pp=(0.5, 0.5)), dominant=True, max_weight=True)
+    assert r.dominant_id[12, 16] == 0
+    np.testing.assert_allclose(r.color[12, 16], [0.6, 0.0, 0.24], atol=1e-4)
+    assert r.max_weight[1] <= 0.25 + 1e-6  # max over α of α·(1 − α)
+
+
+def test_only_the_requested_outputs_are_computed():
+    r = rasterize(random_scene(10, "3dgs", 0), camera(), color=False, max_weight=True)
+    assert r.color is None and r.dominant_id is None and r.trace is None and r.max_weight.shape == (10,)
+    assert r.alpha.shape == (24, 32) and r.depth.shape == (10,)
+
+
+def test_labels_below_zero_add_nothing_to_the_trace_but_pixels_are_still_counted():
+    scene = random_scene(20, "3dgs", 0, seed=7)
+    labels = np.full((1, 24, 32), -1, np.int32)
+    codes = np.ones((3, 2), np.float32)
+    r = rasterize(scene, camera(), color=False, max_weight=True, trace=(labels, codes))
+    assert not r.trace.any() and r.trace_count.sum() > 0
+    assert np.array_equal(r.trace_count > 0, r.max_weight > 0)
+
+
+@pytest.mark.parametrize("kind", ["3dgs", "2dgs"])
+def test_results_do_not_depend_on_tiling_or_trace_chunks(kind, monkeypatch):
+    # an image of 4×3 tiles with ragged edges; the reference has no tiles at all
+    cam = camera(width=53, height=37, f=40.0)
+    scene = random_scene(40, kind, 3, seed=8, scale=(0.1, 0.6))
+    labels, codes = _labels_codes(37, 53, s=3, c=7, dc=5, seed=9)
+    r, _ = _compare(scene, cam, labels, codes)
+    monkeypatch.setattr(rz, "TRACE_CHUNK_FLOATS", 64)  # forces one chunk per few tiles
+    assert len(rz._tile_chunks(np.array([0, 10, 20, 30, 40]), 15)) == 4
+    r2 = rasterize(scene, cam, color=False, max_weight=True, trace=(labels, codes))
+    np.testing.assert_allclose(r2.trace, r.trace, rtol=0, atol=1e-6)
+    assert np.array_equal(r2.trace_count, r.trace_count)
+
+
+def test_max_contribution_is_the_max_over_views():
+    scene = random_scene(40, "2dgs", 0, seed=10)
+    cams = [camera(eye=(4 * np.sin(a), 0.3, -4 * np.cos(a))) for a in (0.0, 1.0, 2.5)]
+    per_view = np.stack([rasterize(scene, c, color=False, max_weight=True).max_weight for c in cams])
+    np.testing.assert_array_equal(max_contribution(scene, cams), per_view.max(0))
+    ref = np.max([rasterize_reference(scene, c)["max_weight"] for c in cams], axis=0)
+    np.testing.assert_allclose(max_contribution(scene, cams), ref, rtol=0, atol=1e-5)
+
+
+def test_bad_trace_inputs_are_rejected_with_their_shape():
+    with pytest.raises(ValueError, match=r"expected trace labels \(S, 24, 32\)"):
+        rasterize(random_scene(5), camera(), trace=(np.zeros((1, 5, 5), np.int32), np.zeros((2, 3), np.float32)))
+    with pytest.raises(ValueError, match="out of range"):
+        rasterize(random_scene(5), camera(), trace=(np.full((1, 24, 32), 2, np.int32), np.zeros((2, 3), np.float32)))

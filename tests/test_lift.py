@@ -1,0 +1,182 @@
+"""Language lifting (§4): view features and ROFA against the loop references in tests/reference/rofa.py,
+planted outlier views, and the end-to-end lift on the planted two-box scene."""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent / "hierarchy"))
+from _scenes import boxes_scene, planted_views, ring_cameras, unit  # noqa: E402
+from reference.rofa import mean_loop, rofa_loop, view_features_loop  # noqa: E402
+
+from relags.config import HierarchyConfig, LiftConfig  # noqa: E402
+from relags.errors import InputError  # noqa: E402
+from relags.hierarchy import Hierarchy, build_hierarchy  # noqa: E402
+from relags.lift import ViewRecord, aggregate_features, rofa, view_record  # noqa: E402
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_view_features_match_the_per_cluster_loop(seed):
+    rng = np.random.default_rng(seed)
+    n, m, k, d = 300, 12, 7, 5
+    clusters = rng.integers(0, m, n)
+    labels = np.where(rng.random(n) < 0.7, rng.integers(0, k, n) % (1 + clusters % k), -1)
+    visible = rng.random(n) < 0.6
+    F = unit(rng.normal(size=(k, d)))
+    members = np.bincount(clusters, minlength=m).astype(np.float64)
+    vcount = np.bincount(clusters[visible], minlength=m).astype(np.float64)
+    idx = np.flatnonzero(labels >= 0)
+    rec = view_record(idx, labels[idx], clusters, members, vcount, F, 0.3)
+    ref = view_features_loop(clusters, labels, visible, F, 0.3)
+    assert rec is not None and sorted(rec.clusters.tolist()) == sorted(ref)
+    for c, f in zip(rec.clusters, rec.features()):
+        np.testing.assert_allclose(f, ref[int(c)], rtol=1e-6, atol=1e-9)
+
+
+def test_a_ratio_below_the_threshold_is_dropped_and_the_visible_fraction_scales():
+    # Cluster 0: 10 members, 8 labelled: 6 with mask 0 (0.75) and 2 with mask 1 (0.25 < 0.3); 5 visible.
+    clusters = np.zeros(10, np.int64)
+    labels = np.array([0, 0, 0, 0, 0, 0, 1, 1, -1, -1])
+    F = np.eye(2, dtype=np.float32)
+    rec = view_record(np.arange(8), labels[:8], clusters, np.array([10.0]), np.array([5.0]), F)
+    np.testing.assert_allclose(rec.features(), [[0.5, 0.0]], atol=1e-12)
+    assert view_record(np.arange(8), labels[:8], clusters, np.array([10.0]), np.array([0.0]), F) is None
+
+
+def _random_records(rng, m, d, n_views, p_seen=0.7):
+    recs = []
+    for _ in range(n_views):
+        cl = np.flatnonzero(rng.random(m) < p_seen)
+        if cl.size == 0:
+            continue
+        k = 4
+        R = sp.csr_matrix(rng.random((cl.size, k)) * (rng.random((cl.size, k)) < 0.6) + np.eye(1, k) * 0.5)
+        recs.append(ViewRecord(cl, R, unit(rng.normal(size=(k, d))), rng.uniform(0.1, 1.0, cl.size)))
+    return recs
+
+
+@pytest.mark.parametrize("seed,tau", [(0, 3.0), (1, 1.0), (2, 0.5)])
+def test_rofa_and_mean_match_the_loop_references(seed, tau):
+    rng = np.random.default_rng(seed)
+    m, d = 15, 6
+    recs = _random_records(rng, m, d, 9)
+    feats, nv, nk = rofa(recs, m, d, tau, "rofa")
+    fmean, nvm, nkm = rofa(recs, m, d, tau, "mean")
+    per = {c: [] for c in range(m)}
+    for r in recs:
+        for c, f in zip(r.clusters, r.features()):
+            per[int(c)].append(f)
+    dropped = 0
+    for c in range(m):
+        assert nv[c] == len(per[c]) == nvm[c] == nkm[c]
+        if not per[c]:
+            np.testing.assert_array_equal(feats[c], 0)
+            continue
+        ref, kept = rofa_loop(per[c], tau)
+        np.testing.assert_allclose(feats[c], ref, rtol=1e-5, atol=1e-6)
+        assert nk[c] == kept
+        dropped += nv[c] - kept
+        np.testing.assert_allclose(fmean[c], mean_loop(per[c]), rtol=1e-5, atol=1e-6)
+    if tau < 1.5:
+        assert dropped > 0, "a small tau must drop some views in this random set"
+
+
+def _planted_records(true, outliers, rng, n_good=12, noise=0.15):
+    d = true.size
+    feats = [unit(true + rng.normal(0, noise, d)) for _ in range(n_good)] + list(outliers)
+    recs = [ViewRecord(np.array([0]), sp.csr_matrix(np.ones((1, 1))), f[None], np.array([1.0])) for f in feats]
+    return recs
+
+
+def test_rofa_is_closer_to_the_true_feature_than_the_mean_with_planted_outliers():
+    rng = np.random.default_rng(5)
+    true = unit(rng.normal(size=16))
+    out = unit(rng.normal(size=16))
+    # With τ = 3 a z-score can only reach −3 for a rare outlier: k identical outliers among n views
+    # score at best −sqrt((n − k)/k · (n − 1)/n), so plant 2 among 32.
+    recs = _planted_records(true, [out, out], rng, n_good=30, noise=0.1)
+    f_rofa, nv, nk = rofa(recs, 1, 16, 3.0, "rofa")
+    f_mean, _, _ = rofa(recs, 1, 16, 3.0, "mean")
+    assert nv[0] == 32 and nk[0] == 30, "both outlier views are rejected"
+    np.testing.assert_allclose(f_rofa[0], mean_loop([r.F[0] for r in recs[:30]]), atol=1e-6)
+    err_rofa, err_mean = 1 - float(f_rofa[0] @ true), 1 - float(f_mean[0] @ true)
+    assert err_rofa < 0.6 * err_mean
+
+
+def test_rofa_equals_the_mean_without_outliers_and_keeps_all_when_sigma_is_zero():
+    rng = np.random.default_rng(6)
+    true = unit(rng.normal(size=16))
+    recs = _planted_records(true, [], rng, noise=0.05)
+    f_rofa, nv, nk = rofa(recs, 1, 16, 3.0, "rofa")
+    f_mean, _, _ = rofa(recs, 1, 16, 3.0, "mean")
+    assert nk[0] == nv[0] == 12
+    np.testing.assert_allclose(f_rofa, f_mean, atol=1e-6)
+    # Two views: σ = 0 always; the reference kept only the argmax view, ours keeps both.
+    two = _planted_records(true, [], rng, n_good=2, noise=0.3)
+    f2, nv2, nk2 = rofa(two, 1, 16, 3.0, "rofa")
+    assert nv2[0] == nk2[0] == 2
+    np.testing.assert_allclose(f2[0], mean_loop([r.F[0] for r in two]), atol=1e-6)
+    one = two[:1]
+    f1, _, nk1 = rofa(one, 1, 16, 3.0, "rofa")
+    np.testing.assert_allclose(f1[0], one[0].F[0], atol=1e-6)
+    assert nk1[0] == 1
+
+
+@pytest.fixture(scope="module")
+def boxes():
+    scene, box, face = boxes_scene(
+        [(-1.2, 0, 0), (1.2, 0, 0)], [(1, 1, 1), (1, 0.8, 1.2)], [(0.9, 0.1, 0.1), (0.1, 0.8, 0.2)]
+    )
+    cams = ring_cameras(24)
+    rng = np.random.default_rng(3)
+    cf, pf = unit(rng.normal(size=(2, 8))), unit(rng.normal(size=(12, 8)))
+    outlier = unit(rng.normal(size=8))
+    clean = planted_views(scene, cams, box, face, cf, pf)
+    noisy = planted_views(scene, cams, box, face, cf, pf, outlier_views=(3, 15), outlier_feat=outlier)
+    h = build_hierarchy(scene, cams, clean, HierarchyConfig())
+    return scene, box, cams, clean, noisy, h, cf
+
+
+def _top_class(h, box):
+    return [int(np.bincount(box[h.labels[2] == c]).argmax()) for c in range(h.sizes[2].size)]
+
+
+def test_lifted_top_level_features_recover_the_box_classes_and_are_unit(boxes):
+    scene, box, cams, clean, _, h, cf = boxes
+    res = aggregate_features(scene, cams, clean, h, LiftConfig())
+    assert [f.shape for f in res.features] == [(s.size, 8) for s in h.sizes]
+    for li in range(3):
+        np.testing.assert_allclose(np.linalg.norm(res.features[li], axis=1), 1, atol=1e-5)
+    for c, b in enumerate(_top_class(h, box)):
+        np.testing.assert_allclose(res.features[2][c], cf[b], atol=1e-5)
+        assert res.n_views[2][c] == res.n_views_kept[2][c] > 0
+
+
+def test_rofa_rejects_planted_outlier_views_end_to_end(boxes):
+    scene, box, cams, _, noisy, h, cf = boxes
+    r = aggregate_features(scene, cams, noisy, h, LiftConfig(method="rofa"))
+    m = aggregate_features(scene, cams, noisy, h, LiftConfig(method="mean"))
+    for c, b in enumerate(_top_class(h, box)):
+        np.testing.assert_allclose(r.features[2][c], cf[b], atol=1e-5)  # the outliers are gone
+        assert float(m.features[2][c] @ cf[b]) < 0.999  # the mean is pulled away by them
+        assert r.n_views_kept[2][c] == r.n_views[2][c] - 2
+
+
+def test_lifting_without_the_cache_rasterises_again_and_agrees(boxes):
+    scene, _, cams, _, noisy, h, _ = boxes
+    bare = Hierarchy(h.labels, h.parents, h.sizes)
+    a = aggregate_features(scene, cams, noisy, h, LiftConfig())
+    b = aggregate_features(scene, cams, noisy, bare, LiftConfig(), hierarchy_cfg=HierarchyConfig())
+    for li in range(3):
+        np.testing.assert_allclose(a.features[li], b.features[li], atol=1e-6)
+        np.testing.assert_array_equal(a.n_views_kept[li], b.n_views_kept[li])
+
+
+def test_an_unknown_method_is_an_input_error(boxes):
+    scene, _, cams, clean, _, h, _ = boxes
+    with pytest.raises(InputError, match="lift.method"):
+        aggregate_features(scene, cams, clean, h, LiftConfig(method="median"))

@@ -1,0 +1,249 @@
+from dataclasses import dataclass, replace
+
+import numpy as np
+import pandas as pd
+import pytest
+from reference.query import tree_search_ref
+
+from relags.config import QueryConfig
+from relags.query import CANONICAL_NEGATIVES, level_scores, tree_search, triplet_search
+
+
+@dataclass
+class H:
+    labels: np.ndarray
+    parents: list
+    sizes: list
+
+
+def unit(v):
+    v = np.asarray(v, np.float32)
+    return v / np.linalg.norm(v)
+
+
+def hierarchy_from_labels(labels):
+    """Build parents and sizes from nested (L, N) labels."""
+    L = labels.shape[0]
+    sizes = [np.bincount(labels[l][labels[l] >= 0], minlength=labels[l].max() + 1) for l in range(L)]
+    parents = []
+    for l in range(L - 1):
+        par = np.full(len(sizes[l]), -1, np.int64)
+        par[labels[l]] = labels[l + 1]
+        parents.append(par)
+    return H(labels, parents, sizes)
+
+
+def laptop_scene():
+    """Two objects of 100 Gaussians: a laptop (keyboard part + screen part) and a mug.
+
+    Levels: 1 (sub-parts), 2 (parts), 3 (objects). The laptop's keyboard part is 60 Gaussians.
+    """
+    n = 200
+    l3 = np.r_[np.zeros(100, int), np.ones(100, int)]  # laptop 0, mug 1
+    l2 = np.r_[np.zeros(60, int), np.ones(40, int), np.full(100, 2)]  # keyboard 0, screen 1, mug 2
+    l1 = np.r_[np.zeros(30, int), np.ones(30, int), np.full(40, 2), np.full(100, 3)]
+    h = hierarchy_from_labels(np.stack([l1, l2, l3]))
+    assert len(l1) == n
+    return h
+
+
+AX = {name: unit(np.eye(6)[i]) for i, name in enumerate(["laptop", "keyboard", "screen", "mug", "table", "x"])}
+
+
+def feats_for(h, per_level):
+    return [np.stack([unit(v) for v in per_level[l]]) for l in range(3)]
+
+
+def test_a_part_query_returns_the_part_when_the_part_scores_higher_than_its_object():
+    h = laptop_scene()
+    k, lap, mug = AX["keyboard"], AX["laptop"], AX["mug"]
+    feats = feats_for(
+        h,
+        [
+            [k + 0.3 * lap, k + 0.3 * lap, lap + 0.3 * AX["screen"], mug],  # level 1: keyboard halves
+            [k + 0.2 * lap, lap + 0.2 * AX["screen"], mug],  # level 2: keyboard, screen, mug
+            [lap + 0.1 * k, mug],  # level 3: laptop, mug
+        ],
+    )
+    r = tree_search(k, feats, h)
+    assert r.mode == "tree"
+    # the level-2 keyboard (0.98) beats the laptop (0.10); its level-1 halves (0.958) do not beat it
+    assert [(m.level, m.cluster) for m in r.matches] == [(2, 0)]
+    np.testing.assert_array_equal(r.gaussians, np.arange(60))
+    r2 = tree_search(lap, feats, h)
+    assert [(m.level, m.cluster) for m in r2.matches] == [(3, 0)]
+    np.testing.assert_array_equal(r2.gaussians, np.arange(100))
+
+
+def test_the_search_descends_more_than_one_level():
+    h = laptop_scene()
+    k, lap, mug = AX["keyboard"], AX["laptop"], AX["mug"]
+    feats = feats_for(h, [[k, k + 0.9 * lap, lap, mug], [k + 0.3 * lap, lap, mug], [lap + 0.3 * k, mug]])
+    r = tree_search(k, feats, h)
+    assert [(m.level, m.cluster) for m in r.matches] == [(1, 0)]
+    np.testing.assert_array_equal(r.gaussians, np.arange(30))
+
+
+def test_two_equally_good_objects_are_both_returned_and_the_largest_drop_cuts_the_rest():
+    # four objects of 100 Gaussians each, single cluster per level
+    n = 400
+    l3 = np.repeat(np.arange(4), 100)
+    h = hierarchy_from_labels(np.stack([l3, l3, l3]))
+    mug, x = AX["mug"], AX["x"]
+    f3 = [mug + 0.1 * x, mug + 0.1 * x, mug + 1.7 * x, mug + 2 * x]  # cos ≈ .995, .995, .507, .447
+    feats = [np.stack([unit(v) for v in f3])] * 3
+    r = tree_search(mug, feats, h)
+    assert sorted(m.cluster for m in r.matches) == [0, 1] and all(m.level == 3 for m in r.matches)
+    assert r.gaussians.shape == (200,) and r.gaussians.max() == 199
+    assert n == 400
+
+
+def test_a_single_candidate_is_kept_and_small_roots_are_dropped():
+    l3 = np.r_[np.zeros(100, int), np.ones(50, int)]  # object 1 has exactly 50 Gaussians: dropped
+    h = hierarchy_from_labels(np.stack([l3, l3, l3]))
+    feats = [np.stack([unit(AX["mug"] + AX["x"]), unit(AX["mug"])])] * 3
+    r = tree_search(AX["mug"], feats, h)
+    assert [(m.level, m.cluster) for m in r.matches] == [(3, 0)]
+    r = tree_search(AX["mug"], feats, h, replace(QueryConfig(), min_root_size=100))
+    assert r.matches == () and r.gaussians.size == 0
+
+
+def test_children_under_one_percent_of_the_parent_are_ignored():
+    l3 = np.zeros(1000, int)
+    l2 = np.r_[np.zeros(995, int), np.ones(5, int)]  # child 1: 0.5 % of the parent
+    h = hierarchy_from_labels(np.stack([l2, l2, l3]))
+    f3 = np.stack([unit(AX["mug"] + AX["x"])])
+    f2 = np.stack([unit(AX["x"]), unit(AX["mug"])])
+    r = tree_search(AX["mug"], [f2, f2, f3], h)
+    assert [(m.level, m.cluster) for m in r.matches] == [(3, 0)]
+    r = tree_search(AX["mug"], [f2, f2, f3], h, replace(QueryConfig(), min_child_fraction=0.001))
+    # level 1 repeats level 2 with EQUAL scores: a child must score strictly higher to replace it
+    assert [(m.level, m.cluster) for m in r.matches] == [(2, 1)]
+
+
+def random_hierarchy(rng, n=3000):
+    l3 = rng.integers(0, 12, size=n)
+    l2 = l3 * 4 + rng.integers(0, 4, size=n)
+    l1 = l2 * 3 + rng.integers(0, 3, size=n)
+    labels = []
+    for lab in (l1, l2, l3):
+        _, inv = np.unique(lab, return_inverse=True)
+        labels.append(inv)
+    return hierarchy_from_labels(np.stack(labels))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_tree_search_matches_the_recursive_reference_on_random_hierarchies(seed):
+    rng = np.random.default_rng(seed)
+    h = random_hierarchy(rng)
+    d = 8
+    base = rng.normal(size=(len(h.sizes[2]), d))
+    f3 = base
+    f2 = base[h.parents[1]] + 0.6 * rng.normal(size=(len(h.sizes[1]), d))
+    f1 = f2[h.parents[0]] + 0.6 * rng.normal(size=(len(h.sizes[0]), d))
+    feats = [f1.astype(np.float32), f2.astype(np.float32), f3.astype(np.float32)]
+    text = rng.normal(size=d).astype(np.float32)
+    cfg = QueryConfig(min_root_size=200, top_roots=6, keep_roots=4, min_child_fraction=0.05)
+    r = tree_search(text, feats, h, cfg)
+    ref, gauss = tree_search_ref(
+        text, feats, h.labels, h.parents, h.sizes, cfg.top_roots, cfg.min_root_size, cfg.keep_roots, cfg.min_child_fraction
+    )
+    assert [(m.level, m.cluster) for m in r.matches] == [(lv, c) for lv, c, _ in ref]
+    np.testing.assert_allclose([m.score for m in r.matches], [s for _, _, s in ref], rtol=1e-5, atol=1e-6)
+    np.testing.assert_array_equal(r.gaussians, gauss)
+
+
+def test_lerf_relevancy_is_the_min_pairwise_softmax_against_the_negatives():
+    rng = np.random.default_rng(3)
+    f = rng.normal(size=(5, 4)).astype(np.float32)
+    t = rng.normal(size=4).astype(np.float32)
+    neg = rng.normal(size=(len(CANONICAL_NEGATIVES), 4)).astype(np.float32)
+    got = level_scores([f], t, "lerf", neg)[0]
+    un = lambda v: v / np.linalg.norm(v, axis=-1, keepdims=True)  # noqa: E731
+    fu, tu, nu = un(f.astype(float)), un(t.astype(float)), un(neg.astype(float))
+    ref = []
+    for row in fu:
+        sq = row @ tu
+        vals = [np.exp(10 * sq) / (np.exp(10 * sq) + np.exp(10 * (row @ n))) for n in nu]
+        ref.append(min(vals))
+    np.testing.assert_allclose(got, ref, rtol=1e-6, atol=1e-9)
+    with pytest.raises(ValueError, match="negative"):
+        level_scores([f], t, "lerf", None)
+
+
+def two_mug_scene():
+    """Table (object 0), two mugs (objects 1 and 2, 400 Gaussians each), a shelf (object 3).
+
+    Mug 1 is ON the table, mug 2 is ON the shelf. Both mugs score the same for "mug".
+    """
+    l3 = np.repeat(np.arange(4), 400)
+    h = hierarchy_from_labels(np.stack([l3, l3, l3]))
+    mug, table, shelf = AX["mug"], AX["table"], AX["x"]
+    f = np.stack([unit(table), unit(mug + 0.01 * table), unit(mug + 0.01 * shelf), unit(shelf)])
+    on, near = unit(np.eye(4)[0]), unit(np.eye(4)[1])
+    edges = pd.DataFrame(
+        {
+            "level": [3, 3, 3, 3],
+            "src": [1, 2, 1, 0],
+            "dst": [0, 3, 3, 1],
+            "embedding": [on, on, near, on],
+        }
+    )
+    return h, [f, f, f], edges, on, near
+
+
+def test_triplet_query_picks_the_mug_on_the_table_not_the_mug_on_the_shelf():
+    h, feats, edges, on, _ = two_mug_scene()
+    r = triplet_search(AX["mug"], on, AX["table"], feats, h, edges)
+    assert r.mode == "triplet"
+    assert [(m.level, m.cluster) for m in r.matches] == [(3, 1)]
+    assert [(m.level, m.cluster) for m in r.objects] == [(3, 0)]
+    np.testing.assert_allclose(r.relations, [1.0], atol=1e-6)
+    np.testing.assert_array_equal(r.gaussians, np.arange(400, 800))
+    r = triplet_search(AX["mug"], on, AX["x"], feats, h, edges)
+    assert [(m.level, m.cluster) for m in r.matches] == [(3, 2)]
+
+
+def test_triplet_query_falls_back_to_the_best_pair_when_no_pair_passes_the_thresholds():
+    h, feats, edges, on, near = two_mug_scene()
+    # relation "near" only joins mug 1 -> shelf; with relation_min above every cosine nothing qualifies
+    cfg = replace(QueryConfig(), relation_min=1.5)
+    r = triplet_search(AX["mug"], near, AX["x"], feats, h, edges, cfg)
+    assert r.mode == "triplet_fallback" and len(r.matches) == 1
+    # best-ranked pair: subject score ties between mugs -> object score decides (shelf for both), then relation
+    assert (r.matches[0].cluster, r.objects[0].cluster) == (1, 3)
+
+
+def test_triplet_query_returns_up_to_three_subjects_within_the_margin():
+    l3 = np.repeat(np.arange(6), 400)
+    h = hierarchy_from_labels(np.stack([l3, l3, l3]))
+    mug, table = AX["mug"], AX["table"]
+    f = np.stack([unit(table)] + [unit(mug + e * AX["x"]) for e in (0.0, 0.01, 0.02, 0.03, 0.5)])
+    on = unit(np.eye(4)[0])
+    edges = pd.DataFrame({"level": [3] * 5, "src": [1, 2, 3, 4, 5], "dst": [0] * 5, "embedding": [on] * 5})
+    r = triplet_search(mug, on, table, [f, f, f], h, edges)
+    assert [m.cluster for m in r.matches] == [1, 2, 3]
+
+
+def test_triplet_candidates_drop_clusters_of_at_most_300_gaussians():
+    l3 = np.r_[np.zeros(400, int), np.ones(300, int), np.full(400, 2)]
+    h = hierarchy_from_labels(np.stack([l3, l3, l3]))
+    mug, table = AX["mug"], AX["table"]
+    f = np.stack([unit(table), unit(mug), unit(mug + 0.3 * AX["x"])])
+    on = unit(np.eye(4)[0])
+    edges = pd.DataFrame({"level": [3, 3], "src": [1, 2], "dst": [0, 0], "embedding": [on, on]})
+    r = triplet_search(mug, on, table, [f, f, f], h, edges)
+    assert [m.cluster for m in r.matches] == [2]
+
+
+def test_triplet_query_without_edges_returns_the_best_subject():
+    h, feats, _, on, _ = two_mug_scene()
+    empty = pd.DataFrame({"level": [], "src": [], "dst": [], "embedding": []})
+    r = triplet_search(AX["mug"], on, AX["table"], feats, h, empty)
+    assert r.mode == "triplet_subject_only" and r.matches[0].cluster in (1, 2)
+
+
+def test_features_that_do_not_match_the_hierarchy_are_rejected():
+    h = laptop_scene()
+    with pytest.raises(ValueError, match="level 1"):
+        tree_search(AX["mug"], [np.zeros((3, 6)), np.zeros((3, 6)), np.zeros((2, 6))], h)
