@@ -14,7 +14,8 @@ layout: |
   A frame is evaluated in the camera whose image name (without extension) equals the JSON stem.
 scenes: [figurines, ramen, teatime, waldo_kitchen]
 threshold: 0.5                         # predicted mask = rendered query indicator > threshold
-relevancy: lerf                        # CLIP-like features: canonical-negative relevancy
+# With CLIP-like features, LERF's canonical-negative relevancy is the usual choice:
+#   --set query.relevancy=lerf   (the run config decides; this file does not override it)
 # Part-level queries. The paper categorised LERF queries manually and did not publish the list;
 # this is OUR categorisation (a query is part-level when it names a piece of a larger labelled
 # thing). Names absent from a scene's labels are ignored; every other query is object-level.

@@ -87,8 +87,11 @@ def level_scores(
     raise ValueError(f"relevancy must be 'cosine' or 'lerf', got {relevancy!r}")
 
 
-def _check(features: Sequence[np.ndarray], hierarchy) -> None:
+def _check(features: Sequence[np.ndarray], hierarchy, *texts: np.ndarray) -> None:
     L = len(features)
+    for t in texts:
+        if np.ndim(t) != 1 or (features[-1].size and np.shape(t)[0] != features[-1].shape[1]):
+            raise ValueError(f"expected a query embedding ({features[-1].shape[1]},) like the features, got {np.shape(t)}")
     if len(hierarchy.sizes) != L or len(hierarchy.parents) != L - 1 or np.shape(hierarchy.labels)[0] != L:
         raise ValueError(
             f"expected {L} feature levels to match the hierarchy's levels, got sizes {len(hierarchy.sizes)}, "
@@ -139,7 +142,7 @@ def tree_search(
     Returns:
         :class:`QueryResult` (``mode="tree"``); empty when every root is too small.
     """
-    _check(features, hierarchy)
+    _check(features, hierarchy, text)
     scores = level_scores(features, text, cfg.relevancy, negatives)
     cands = _candidates(scores, hierarchy, cfg.top_roots, cfg.min_root_size, cfg.keep_roots, cfg.min_child_fraction)
     keep = largest_drop_cut(np.array([m.score for m in cands]))
@@ -183,7 +186,7 @@ def triplet_search(
         cfg: :class:`relags.config.QueryConfig`.
         negatives: canonical negatives for LERF relevancy.
     """
-    _check(features, hierarchy)
+    _check(features, hierarchy, subject, obj)
     s_scores = level_scores(features, subject, cfg.relevancy, negatives)
     o_scores = level_scores(features, obj, cfg.relevancy, negatives)
     subs = _triplet_candidates(s_scores, hierarchy, cfg)

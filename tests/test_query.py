@@ -247,3 +247,5 @@ def test_features_that_do_not_match_the_hierarchy_are_rejected():
     h = laptop_scene()
     with pytest.raises(ValueError, match="level 1"):
         tree_search(AX["mug"], [np.zeros((3, 6)), np.zeros((3, 6)), np.zeros((2, 6))], h)
+    with pytest.raises(ValueError, match=r"query embedding \(6,\)"):
+        tree_search(np.ones(5, np.float32), [np.zeros((4, 6)), np.zeros((3, 6)), np.zeros((2, 6))], h)

@@ -34,7 +34,7 @@ def scene_paths(scene_dir: Path) -> tuple[Path, Path, Path]:
 def cluster_colors(ids: np.ndarray) -> np.ndarray:
     """(n, 3) float32 stable colours per cluster id (golden-ratio hues, varied saturation; −1 grey).
 
-    >>> cluster_colors(np.array([3, 3, -1])).round(2).tolist()
+    >>> cluster_colors(np.array([3, 3, -1])).astype(float).round(2).tolist()
     [[0.75, 0.34, 0.45], [0.75, 0.34, 0.45], [0.5, 0.5, 0.5]]
     """
     ids = np.asarray(ids, np.int64)

@@ -167,7 +167,7 @@ def _texture(rng: np.random.Generator, pts: np.ndarray, inst: np.ndarray) -> np.
 
 
 def build_gaussians(room: Room, rng: np.random.Generator, n_target: int, kind: str, sh_degree: int,
-                    floater_fraction: float, hidden_share: float = 0.5, coverage: float = 0.9):
+                    floater_fraction: float, hidden_share: float = 0.5, coverage: float = 1.3):
     """The scene's Gaussians and their labels.
 
     Args:

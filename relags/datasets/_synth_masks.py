@@ -151,7 +151,8 @@ def _level(gt: np.ndarray, parent: np.ndarray | None, rng, d: MaskDefects, passe
     lab, n = _relabel(j)
     lab, n = split(lab, n, rng, d.split_prob)
     lab, n = merge(lab, n, rng, d.merge_prob, parent)
-    return miss(lab, n, rng, d)
+    lab, n = miss(lab, n, rng, d)
+    return lab, n, majority(lab, n, j if parent is None else np.where(j >= 0, j % (int(gt.max()) + 2), -1))
 
 
 @dataclass(frozen=True, eq=False)
@@ -165,23 +166,60 @@ class ViewMasks:
     l_object: np.ndarray  # (K_l,) ground-truth object id of each l mask
 
 
+def adopt(child: np.ndarray, nc: int, src: np.ndarray, parent: np.ndarray, owner: np.ndarray,
+          parent_gt: np.ndarray) -> tuple[np.ndarray, int, np.ndarray]:
+    """Fold "orphan" child masks into a sibling.
+
+    A child mask is an orphan when its ground-truth label belongs to another parent than the one
+    its parent mask shows (a sliver of the wall's part inside the table's object mask, left by the
+    parent's boundary jitter). It joins the largest non-orphan sibling inside the same parent mask,
+    or is dropped when there is none.
+
+    Args:
+        child: (H, W) child masks 0..nc−1 (−1 none), each inside one ``parent`` mask.
+        src: (nc,) ground-truth label of each child mask.
+        parent: (H, W) parent masks.
+        owner: (nc,) ground-truth parent id of each child's label.
+        parent_gt: (n_parent,) ground-truth id each parent mask shows.
+
+    Returns:
+        The new child map, its mask count and each mask's ground-truth label.
+    """
+    par = majority(child, nc, parent)
+    bad = (owner != parent_gt[np.maximum(par, 0)]) | (par < 0)
+    if not bad.any():
+        return child, nc, src
+    area = np.bincount(child[child >= 0], minlength=nc)
+    target = np.arange(nc)
+    for k in np.flatnonzero(bad):
+        sib = np.flatnonzero(~bad & (par == par[k]))
+        target[k] = sib[np.argmax(area[sib])] if len(sib) else -1
+    kept = np.unique(target[target >= 0])
+    lab, n = _relabel(np.where(child >= 0, target[np.maximum(child, 0)], -1))
+    return lab, n, src[kept]
+
+
 def make_masks(ids: np.ndarray, names: dict, rng: np.random.Generator, d: MaskDefects) -> ViewMasks:
     """Masks of one view.
 
     Args:
         ids: (3, H, W) int ground-truth object / part / subpart ids (−1 none).
-        names: ``{"object": {id: class}, "part": {id: name}, "subpart": {id: name}}``.
+        names: ``{"object": {id: class}, "part": {id: name}, "subpart": {id: name},
+            "part_object": {part id: object id}, "subpart_part": {subpart id: part id}}``.
         rng: generator.
         d: defect rates.
     """
     passes = max(1, int(round(d.jitter_passes * ids.shape[2] / 160)))
-    L, nl = _level(ids[0], None, rng, d, passes)
-    M, nm = _level(ids[1], L, rng, d, passes)
-    S, ns = _level(ids[2], M, rng, d, passes)
-    lo = majority(L, nl, ids[0])
+    L, nl, lo = _level(ids[0], None, rng, d, passes)
+    M, nm, mo = _level(ids[1], L, rng, d, passes)
+    own = np.array([names["part_object"].get(int(g), -2) for g in mo], np.int64)
+    M, nm, mo = adopt(M, nm, mo, L, own, lo)
+    S, ns, so = _level(ids[2], M, rng, d, passes)
+    own = np.array([names["subpart_part"].get(int(g), -2) for g in so], np.int64)
+    S, ns, so = adopt(S, ns, so, M, own, mo)
     t_l = [names["object"].get(int(g), "object") for g in lo]
-    t_m = [names["part"].get(int(g), "object") for g in majority(M, nm, ids[1])]
-    t_s = [names["subpart"].get(int(g), "object") for g in majority(S, ns, ids[2])]
+    t_m = [names["part"].get(int(g), "object") for g in mo]
+    t_s = [names["subpart"].get(int(g), "object") for g in so]
     use_l = rng.random(nl) < 0.5
     m_parent = majority(M, nm, L)
     keep_m = ~use_l[np.maximum(m_parent, 0)] & (m_parent >= 0)

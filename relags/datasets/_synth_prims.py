@@ -43,20 +43,22 @@ class Prim:
         """The primitive under x -> Rw x + t."""
         return Prim(self.shape, Rw @ self.center + t, Rw @ self.R, self.size, self.caps, self.solid)
 
-    def extent(self, e: np.ndarray) -> float:
-        """Half of the primitive's range along the unit world direction ``e``."""
+    def span(self, e: np.ndarray) -> tuple[float, float]:
+        """(min, max) of x·e − centre·e over the primitive, for a unit world direction ``e``."""
         loc = self.R.T @ e  # direction in local coordinates
+        s = np.asarray(self.size)
         if self.shape in ("box", "ellipsoid"):
-            s = np.asarray(self.size)
-            return float(np.abs(loc) @ s) if self.shape == "box" else float(np.sqrt(((loc * s) ** 2).sum()))
-        r = self.size[0] if self.shape == "cylinder" else max(self.size[0], self.size[1])
-        h = self.size[-1]
-        return float(abs(loc[2]) * h + r * np.sqrt(max(0.0, 1.0 - loc[2] ** 2)))
+            x = float(np.abs(loc) @ s) if self.shape == "box" else float(np.sqrt(((loc * s) ** 2).sum()))
+            return -x, x
+        r0, r1, h = (s[0], s[0], s[1]) if self.shape == "cylinder" else s
+        radial = np.sqrt(max(0.0, 1.0 - loc[2] ** 2))
+        ends = (-h * loc[2] - r0 * radial, -h * loc[2] + r0 * radial, h * loc[2] - r1 * radial, h * loc[2] + r1 * radial)
+        return float(min(ends)), float(max(ends))
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """World axis-aligned (lo (3,), hi (3,)) bounds."""
-        ext = np.array([self.extent(e) for e in np.eye(3)])
-        return self.center - ext, self.center + ext
+        sp = np.array([self.span(e) for e in np.eye(3)])
+        return self.center + sp[:, 0], self.center + sp[:, 1]
 
     def area(self) -> float:
         """Surface area in m² (ellipsoid: Knud Thomsen's approximation)."""

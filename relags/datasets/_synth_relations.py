@@ -45,14 +45,8 @@ class ObjGeom:
     center: np.ndarray
     R: np.ndarray
     half: np.ndarray
-
-    @property
-    def lo(self) -> np.ndarray:
-        return self.points.min(0)
-
-    @property
-    def hi(self) -> np.ndarray:
-        return self.points.max(0)
+    lo: np.ndarray
+    hi: np.ndarray
 
     @property
     def volume(self) -> float:
@@ -67,9 +61,12 @@ def object_geometry(room: Room) -> dict[int, ObjGeom]:
             continue
         s = Samples.cat([sample_surface(p, REL_SPACING, None) for p in o.prims()])
         R = rot_z(o.yaw)
-        loc = s.points @ R  # [P, 3] in the object's yaw frame
-        lo, hi = loc.min(0), loc.max(0)
-        out[i + 1] = ObjGeom(s.points, s.normals, R @ ((lo + hi) / 2), R, (hi - lo) / 2)
+        # exact box in the object's yaw frame: spans of every primitive along the frame's axes
+        sp = np.array([[np.asarray(p.span(R[:, k])) + p.center @ R[:, k] for k in range(3)] for p in o.prims()])  # [Q, 3, 2]
+        lo, hi = sp[:, :, 0].min(0), sp[:, :, 1].max(0)
+        b = [p.bounds() for p in o.prims()]
+        wlo, whi = np.min([x[0] for x in b], 0), np.max([x[1] for x in b], 0)
+        out[i + 1] = ObjGeom(s.points, s.normals, R @ ((lo + hi) / 2), R, (hi - lo) / 2, wlo, whi)
     return out
 
 

@@ -112,14 +112,16 @@ class SynthConfig:
 
 
 def _names(room) -> dict:
-    names = {"object": {}, "part": {}, "subpart": {}}
+    names = {"object": {}, "part": {}, "subpart": {}, "part_object": {}, "subpart_part": {}}
     gp = gs = 0
     for i, o in enumerate(room.objects):
         names["object"][i + 1] = o.cls
         for p in o.parts:
             names["part"][gp] = p.name
+            names["part_object"][gp] = i + 1
             for s in p.subparts:
                 names["subpart"][gs] = s.name
+                names["subpart_part"][gs] = gp
                 gs += 1
             gp += 1
     return names

@@ -7,6 +7,7 @@ The format is the one 3RScan/3DSSG ship (and the synthetic generator writes unde
     ROOT/relationships*.json   {"scans": [{"scan": ID, "objects": {"1": "chair", ...},
                                            "relationships": [[subject_id, object_id, predicate_index, "name"], ...]}]}
     ROOT/ID/labels.instances.annotated.v2.ply   vertices x y z ... objectId
+                                                (or ROOT/labels... when ROOT holds a single scan)
 
 Objects come from ``relationships*.json`` ("objects") or, where absent, ``objects.json``; their
 boxes are fitted to the points with that ``objectId`` (statistical outlier removal, PCA,
@@ -127,52 +128,55 @@ def read_scans(root: str | Path, sor_neighbors: int = 20, sor_std: float = 2.0, 
                 objects_by_scan[str(s.get("scan"))] = {str(o["id"]): str(o["label"]) for o in objs if "id" in o and "label" in o}
     pred_index = {p: i for i, p in enumerate(PREDICATES_3DSSG)}
     out = []
-    for rf in rel_files:
-        for entry in _scan_entries(rf):
-            scan = str(entry.get("scan", ""))
-            objs = entry.get("objects") or objects_by_scan.get(scan, {})
-            if not scan or not isinstance(objs, dict) or not objs:
-                raise DatasetError(rf, f"scan {scan!r} has no objects")
-            ply = root / scan / POINTS_PLY
-            if not ply.is_file():
-                raise DatasetError(ply, "points file of an annotated scan is missing")
-            pc = read_points_ply(ply)
-            if "objectId" not in pc.props:
-                raise DatasetError(ply, "vertices have no objectId property")
-            oid = np.asarray(pc.props["objectId"]).astype(np.int64)
-            ids = sorted(int(k) for k in objs)
-            order = np.argsort(oid, kind="stable")
-            sorted_ids = oid[order]
-            keep_ids, labels, boxes = [], [], []
-            for i in ids:
-                lo, hi = np.searchsorted(sorted_ids, [i, i + 1])
-                if hi - lo < 1:
-                    logger.warning("%s: object %d has no points; dropped", ply, i)
-                    continue
-                keep_ids.append(i)
-                labels.append(objs[str(i)])
-                boxes.append(fit_obb(pc.xyz[order[lo:hi]], sor_neighbors, sor_std))
-            index = {i: k for k, i in enumerate(keep_ids)}
-            rels = []
-            for r in entry.get("relationships", []):
-                if not isinstance(r, (list, tuple)) or len(r) < 3:
-                    raise DatasetError(rf, f"scan {scan}: relationship {r!r} is not [subject, object, predicate_index, name]")
-                s, o = int(r[0]), int(r[1])
-                name = str(r[3]).strip().lower() if len(r) > 3 else None
-                p = pred_index.get(name) if name is not None else int(r[2])
-                if p is None or not 0 <= p < len(PREDICATES_3DSSG):
-                    raise DatasetError(rf, f"scan {scan}: unknown predicate {r[3] if len(r) > 3 else r[2]!r}")
-                if s in index and o in index and s != o:
-                    rels.append((index[s], index[o], p))
-            out.append(
-                ScanGraph(
-                    name=prefix + scan,
-                    object_ids=np.array(keep_ids, np.int64),
-                    labels=tuple(labels),
-                    obbs=tuple(boxes),
-                    relations=np.array(rels, np.int64).reshape(-1, 3),
-                )
+    entries = [(rf, e) for rf in rel_files for e in _scan_entries(rf)]
+    n_scans = len({str(e.get("scan", "")) for _, e in entries})
+    for rf, entry in entries:
+        scan = str(entry.get("scan", ""))
+        objs = entry.get("objects") or objects_by_scan.get(scan, {})
+        if not scan or not isinstance(objs, dict) or not objs:
+            raise DatasetError(rf, f"scan {scan!r} has no objects")
+        ply = root / scan / POINTS_PLY
+        if not ply.is_file() and (root / POINTS_PLY).is_file() and n_scans == 1:
+            ply = root / POINTS_PLY  # one scan per folder (the synthetic gt/3dssg layout)
+        if not ply.is_file():
+            raise DatasetError(ply, "points file of an annotated scan is missing")
+        pc = read_points_ply(ply)
+        if "objectId" not in pc.props:
+            raise DatasetError(ply, "vertices have no objectId property")
+        oid = np.asarray(pc.props["objectId"]).astype(np.int64)
+        ids = sorted(int(k) for k in objs)
+        order = np.argsort(oid, kind="stable")
+        sorted_ids = oid[order]
+        keep_ids, labels, boxes = [], [], []
+        for i in ids:
+            lo, hi = np.searchsorted(sorted_ids, [i, i + 1])
+            if hi - lo < 1:
+                logger.warning("%s: object %d has no points; dropped", ply, i)
+                continue
+            keep_ids.append(i)
+            labels.append(objs[str(i)])
+            boxes.append(fit_obb(pc.xyz[order[lo:hi]], sor_neighbors, sor_std))
+        index = {i: k for k, i in enumerate(keep_ids)}
+        rels = []
+        for r in entry.get("relationships", []):
+            if not isinstance(r, (list, tuple)) or len(r) < 3:
+                raise DatasetError(rf, f"scan {scan}: relationship {r!r} is not [subject, object, predicate_index, name]")
+            s, o = int(r[0]), int(r[1])
+            name = str(r[3]).strip().lower() if len(r) > 3 else None
+            p = pred_index.get(name) if name is not None else int(r[2])
+            if p is None or not 0 <= p < len(PREDICATES_3DSSG):
+                raise DatasetError(rf, f"scan {scan}: unknown predicate {r[3] if len(r) > 3 else r[2]!r}")
+            if s in index and o in index and s != o:
+                rels.append((index[s], index[o], p))
+        out.append(
+            ScanGraph(
+                name=prefix + scan,
+                object_ids=np.array(keep_ids, np.int64),
+                labels=tuple(labels),
+                obbs=tuple(boxes),
+                relations=np.array(rels, np.int64).reshape(-1, 3),
             )
+        )
     return out
 
 

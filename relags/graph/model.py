@@ -229,6 +229,11 @@ def export_onnx(model: RelationGNN, path, example_nodes: int = 7, example_edges:
     shapes = {"node_feat": {0: M}, "node_geom": {0: M}, "edge_index": {1: E}, "edge_geom": {0: E}}
     import warnings
 
+    import logging
+
+    reg_log = logging.getLogger("torch.onnx._internal.exporter._registration")  # "torchvision is not installed"
+    old_level = reg_log.level
+    reg_log.setLevel(logging.ERROR)
     with torch.no_grad(), warnings.catch_warnings():
         warnings.simplefilter("ignore")
         prog = torch.onnx.export(
@@ -239,5 +244,7 @@ def export_onnx(model: RelationGNN, path, example_nodes: int = 7, example_edges:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".onnx.tmp")
     os.close(fd)
+    reg_log.setLevel(old_level)
     prog.save(tmp, external_data=False)
+    os.chmod(tmp, 0o644)
     os.replace(tmp, path)

@@ -68,38 +68,6 @@ def bin_tiles(order, rect, ntx, nty):
 
 
 @nb.njit(inline="always", cache=True)
-def _alpha_2dgs(x, y, mx, my, M, o, near):
-    """α of a surfel at pixel centre (x, y) (ALGORITHMS.md §1); 0 where it is skipped there.
-
-    M (9,) is the row-major (u, v, 1) → homogeneous-pixel map. The pixel's ray is the intersection
-    of the planes x·M2 − M0 = 0 and y·M2 − M1 = 0 (in (u, v, 1)); their cross product is the hit.
-    """
-    dx = x - mx
-    dy = y - my
-    h0 = x * M[6] - M[0]
-    h1 = x * M[7] - M[1]
-    h2 = x * M[8] - M[2]
-    k0 = y * M[6] - M[3]
-    k1 = y * M[7] - M[4]
-    k2 = y * M[8] - M[5]
-    p0 = h1 * k2 - h2 * k1
-    p1 = h2 * k0 - h0 * k2
-    p2 = h0 * k1 - h1 * k0
-    rho = 2.0 * (dx * dx + dy * dy)
-    depth = M[8]  # the centre's depth where the screen-space low-pass term wins (as 2DGS)
-    if p2 != 0.0:
-        us = p0 / p2
-        vs = p1 / p2
-        rho3d = us * us + vs * vs
-        if rho3d <= rho:
-            rho = rho3d
-            depth = M[6] * us + M[7] * vs + M[8]
-    if depth < near:
-        return 0.0
-    return min(ALPHA_MAX, o * math.exp(-0.5 * rho))
-
-
-@nb.njit(inline="always", cache=True)
 def _span_3dgs(dy, a, b, c, lo):
     """The dx interval of one pixel row where power = −½(a dx² + 2b dx dy + c dy²) ≥ lo can hold.
 
@@ -125,9 +93,12 @@ def raster_tiles(
     out_dom/out_domw (H, W) first strict argmax of w; per pair slot k: pair_max[k] max w,
     pair_count[k] pixels with w > 0 and pair_trace[k − tile_off[t_begin], s, :] Σ w·codes[labels[s]].
 
-    Pixels where α < 1/255 are provably skipped without evaluating them: 3DGS rows are cut to the
-    span where the exponent can reach log(1/(255·o)) (minus a 1e-3 margin; every pixel in the span is
-    still tested exactly), 2DGS pixels skip the exponential below that bound.
+    Work saved without changing results (every pixel that may blend is still tested exactly):
+    a splat with o < 1/255 is skipped (α ≤ o); below the exponent lo = log(1/(255·o)) − 1e-3 α is
+    provably < 1/255, so 3DGS rows are cut to the span where the exponent can reach lo and 2DGS
+    pixels beyond ρ > −2·lo skip the exponential. Along a 3DGS row the exponent is quadratic in u,
+    so exp(power) advances by two multiplications per pixel (forward differences); along a 2DGS row
+    the ray–plane cross product is linear in u and advances by additions.
     """
     S = labels.shape[0]
     Dc = codes.shape[1]
@@ -143,7 +114,6 @@ def raster_tiles(
         col = np.zeros((TILE * TILE, 3))
         bestw = np.zeros(TILE * TILE)
         best = np.full(TILE * TILE, -1, np.int32)
-        M = np.empty(9)
         n_done = 0
         for k in range(k0, k1):
             if n_done == n_pix:
@@ -154,10 +124,10 @@ def raster_tiles(
                 continue
             lo = math.log(ALPHA_MIN / o) - 1e-3  # below this exponent α < 1/255
             mx, my = mean2d[g, 0], mean2d[g, 1]
-            ca, cb, cc = params[g, 0], params[g, 1], params[g, 2]
-            if kind == KIND_2DGS:
-                for q in range(9):
-                    M[q] = params[g, q]
+            m0, m1, m2 = params[g, 0], params[g, 1], params[g, 2]
+            m3, m4, m5 = params[g, 3], params[g, 4], params[g, 5]
+            m6, m7, m8 = params[g, 6], params[g, 7], params[g, 8]
+            q = math.exp(-m0)  # 3DGS: ratio of successive first differences along a row
             u0, u1 = max(rect[g, 0], x0), min(rect[g, 1], x1 - 1)
             v0, v1 = max(rect[g, 2], y0), min(rect[g, 3], y1 - 1)
             mw = 0.0
@@ -166,26 +136,56 @@ def raster_tiles(
                 y = v + 0.5
                 dy = y - my
                 ua, ub = u0, u1
+                gval = 0.0
+                ratio = 0.0
+                p0 = p1 = p2 = d0 = d1 = d2 = 0.0
                 if kind == KIND_3DGS:
-                    s0, s1 = _span_3dgs(dy, ca, cb, cc, lo)
+                    s0, s1 = _span_3dgs(dy, m0, m1, m2, lo)
                     if s0 > s1:
                         continue
                     ua = max(ua, math.ceil(mx + s0 - 0.5))
                     ub = min(ub, math.floor(mx + s1 - 0.5))
+                    if ua > ub:
+                        continue
+                    dx = ua + 0.5 - mx
+                    gval = o * math.exp(-0.5 * (m0 * dx * dx + m2 * dy * dy) - m1 * dx * dy)
+                    ratio = math.exp(-0.5 * m0 * (2.0 * dx + 1.0) - m1 * dy)
+                else:
+                    # planes (x·M2 − M0) and (y·M2 − M1); their cross product p is linear in x
+                    x = ua + 0.5
+                    h0, h1, h2 = x * m6 - m0, x * m7 - m1, x * m8 - m2
+                    k0_, k1_, k2_ = y * m6 - m3, y * m7 - m4, y * m8 - m5
+                    p0 = h1 * k2_ - h2 * k1_
+                    p1 = h2 * k0_ - h0 * k2_
+                    p2 = h0 * k1_ - h1 * k0_
+                    d0 = m7 * k2_ - m8 * k1_
+                    d1 = m8 * k0_ - m6 * k2_
+                    d2 = m6 * k1_ - m7 * k0_
                 for u in range(ua, ub + 1):
                     p = (v - y0) * TILE + (u - x0)
-                    if done[p]:
-                        continue
-                    x = u + 0.5
                     if kind == KIND_3DGS:
-                        dx = x - mx
-                        power = -0.5 * (ca * dx * dx + cc * dy * dy) - cb * dx * dy
-                        if power < lo or power > 0.0:
-                            continue
-                        alpha = min(ALPHA_MAX, o * math.exp(power))
+                        alpha = min(ALPHA_MAX, gval)
+                        gval *= ratio
+                        ratio *= q
                     else:
-                        alpha = _alpha_2dgs(x, y, mx, my, M, o, near)
-                    if alpha < ALPHA_MIN:
+                        dx = u + 0.5 - mx
+                        rho = 2.0 * (dx * dx + dy * dy)
+                        depth = m8  # the centre's depth where the screen-space low-pass wins (as 2DGS)
+                        if p2 != 0.0:
+                            inv = 1.0 / p2
+                            us = p0 * inv
+                            vs = p1 * inv
+                            rho3d = us * us + vs * vs
+                            if rho3d <= rho:
+                                rho = rho3d
+                                depth = m6 * us + m7 * vs + m8
+                        p0 += d0
+                        p1 += d1
+                        p2 += d2
+                        if depth < near or -0.5 * rho < lo:
+                            continue
+                        alpha = min(ALPHA_MAX, o * math.exp(-0.5 * rho))
+                    if done[p] or alpha < ALPHA_MIN:
                         continue
                     t_next = T[p] * (1.0 - alpha)
                     if t_next < T_MIN:
@@ -201,8 +201,7 @@ def raster_tiles(
                     if do_dom and w > bestw[p]:
                         bestw[p] = w
                         best[p] = g
-                    if w > mw:
-                        mw = w
+                    mw = max(mw, w)
                     cnt += 1
                     if do_trace:
                         for s in range(S):

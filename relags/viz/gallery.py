@@ -23,7 +23,7 @@ from relags.scene import Camera
 from relags.viz.graph_draw import graph_figure, object_graph_figure, top_ancestors
 from relags.viz.levels import ViewRender, cluster_map, level_panel, render_view
 from relags.viz.names import cluster_names
-from relags.viz.overlay import overlay_figure, query_overlay
+from relags.viz.overlay import gaussian_mask, overlay_figure, query_overlay
 from relags.viz.scene_out import SceneOutput, load_scene_output
 
 log = logging.getLogger(__name__)
@@ -94,12 +94,47 @@ def run_query(out: SceneOutput, query: str | tuple[str, str, str], encoder=None,
     return tree_search(encoder.encode([query])[0], out.features, out, cfg.query)
 
 
+def gt_query_levels(out: SceneOutput) -> dict[str, str]:
+    """Category → ``"object"`` | ``"part"`` from the scene's LERF-style ground truth
+    (``inputs.gt.lerf_query_levels`` in the manifest), or {} when the scene has none."""
+    import json
+
+    p = ((out.manifest.get("inputs") or {}).get("gt") or {}).get("lerf_query_levels")
+    if not p:
+        return {}
+    try:
+        data = json.loads(Path(p).read_text())
+    except (OSError, ValueError):
+        log.warning("cannot read query levels %s", p)
+        return {}
+    return {str(k): str(v) for k, v in data.items()} if isinstance(data, dict) else {}
+
+
 def default_queries(
-    view: ViewRender, out: SceneOutput, names: dict[tuple[int, int], str]
+    view: ViewRender, out: SceneOutput, names: dict[tuple[int, int], str], encoder=None, cfg=None
 ) -> list[str]:
-    """An object-level and a part-level example query: the names of the top-level cluster and of
-    the level-1 cluster that cover the most pixels of the view (distinct names; fewer when the
-    view shows fewer)."""
+    """An object-level and a part-level example query for ``view``.
+
+    With ground-truth query levels (:func:`gt_query_levels`) and an encoder: of each kind, the
+    query whose best match scores highest among those whose result covers at least 0.5 % of the
+    view (ties: the first in alphabetical order). Otherwise, from ``names``: the names of the
+    top-level and of the level-1 cluster that cover the most pixels (distinct names). Fewer when
+    the view shows fewer.
+    """
+    levels = gt_query_levels(out)
+    if levels and encoder is not None:
+        picked = []
+        min_px = 0.005 * view.dominant.size
+        for kind in ("object", "part"):
+            best, best_score = None, -np.inf
+            for q in sorted(k for k, v in levels.items() if v == kind):
+                res = run_query(out, q, encoder, None, cfg)
+                seen = gaussian_mask(view.dominant, res.gaussians).sum() >= min_px
+                if res.matches and seen and res.matches[0].score > best_score:
+                    best, best_score = q, res.matches[0].score
+            if best is not None:
+                picked.append(best)
+        return picked
     picked: list[str] = []
     for lv in (out.n_levels, 1):
         m = cluster_map(view.dominant, out.labels[lv - 1])
@@ -142,8 +177,9 @@ def gallery(
         scene_out_dir: a scene output folder (``gaussians.parquet``, ``clusters.parquet``,
             ``edges.parquet``, ``manifest.json`` naming the input PLY and cameras).
         view: index of the camera to render.
-        queries: query texts (``"s|p|o"`` for a triplet); default: an object-level and a part-level
-            query named from ``vocabulary`` (no queries when both are None).
+        queries: query texts (``"s|p|o"`` for a triplet); default (None): an object-level and a
+            part-level query (:func:`default_queries`: from the scene's ground-truth query levels,
+            else named from ``vocabulary``; none when it has neither).
         vocabulary: class names used to label clusters (and to pick the default queries).
         encoder, predicate_encoder: text encoders (default: the run's, from its manifest).
         max_width: width of the PNGs in pixels.
@@ -173,7 +209,11 @@ def gallery(
         encoder = encoder or get_encoder(cfg.encoder.text)
         names = cluster_names(out.features, vocabulary, encoder)
     if queries is None:
-        queries = default_queries(v, out, names) if names else []
+        if gt_query_levels(out):
+            from relags.encoders import get_encoder
+
+            encoder = encoder or get_encoder(cfg.encoder.text)
+        queries = default_queries(v, out, names, encoder, cfg)
     for q in queries:
         parsed = parse_query(q)
         res = run_query(out, parsed, encoder, predicate_encoder, cfg)

@@ -10,6 +10,9 @@ import yaml
 TINY = {"n_scenes": 1, "size": "tiny", "seed": 3, "n_objects": (4, 6)}
 """One small room (8 views at 160×120): enough for every stage, cheap on 2 cores."""
 
+VARIANTS = {"default": (), "rofa_off": ("lift.method=mean",)}
+"""Two benchmark variants; the second shares load, prune and hierarchy with the first."""
+
 
 def tiny_dataset(base: Path) -> Path:
     """``base/tiny`` holding the tiny set, generated on first use."""

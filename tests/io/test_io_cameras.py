@@ -214,3 +214,17 @@ def test_format_is_detected_from_the_path(tmp_path):
     assert camera_format(tmp_path / "ns") == ("nerfstudio", tmp_path / "ns" / "transforms.json")
     for p in ("scene", "model", "ns"):
         _same(cams, read_cameras(tmp_path / p), atol=1e-12)
+
+
+def test_transforms_json_accepts_3x4_matrices_and_warns_about_distortion(tmp_path, caplog):
+    cams = ring_cameras(2)
+    write_transforms_json(cams, tmp_path / "transforms.json")
+    data = json.loads((tmp_path / "transforms.json").read_text())
+    for fr in data["frames"]:
+        fr["transform_matrix"] = fr["transform_matrix"][:3]
+    data["k1"] = 0.05
+    (tmp_path / "transforms.json").write_text(json.dumps(data))
+    with caplog.at_level(logging.WARNING):
+        got = read_cameras(tmp_path / "transforms.json")
+    assert "distortion" in caplog.text
+    _same(cams, got, atol=1e-12)

@@ -160,10 +160,10 @@ def test_donut_has_45624_degree_0_gaussians_with_valid_activations(real_data):
     assert (s.scales > 0).all()
     bc = s.base_colors
     np.testing.assert_allclose(bc, np.clip(0.5 + SH_C0 * s.sh[:, 0], 0, 1), atol=1e-7)
-    ref = read_gaussians_reference(real_data / "donut_3dgs.ply")
-    i = np.random.default_rng(0).choice(s.n, 200, replace=False)  # the loop reference on a sample
+    i = np.random.default_rng(0).choice(s.n, 300, replace=False)  # the loop reference on a sample
+    ref = read_gaussians_reference(real_data / "donut_3dgs.ply", rows=i)
     for f in FIELDS:
-        np.testing.assert_allclose(getattr(s, f)[i], ref[f][i], rtol=2e-7, atol=1e-7, err_msg=f)
+        np.testing.assert_allclose(getattr(s, f)[i], ref[f], rtol=2e-7, atol=1e-7, err_msg=f)
 
 
 def test_donut_read_then_written_is_byte_identical(real_data, tmp_path):

@@ -121,3 +121,16 @@ def merge_small_loop(region, hop1, adj, sizes, max_prims, min_gauss):
     alive = sorted(set(region))
     remap = {g: i for i, g in enumerate(alive)}
     return [remap[g] for g in region], len(alive)
+
+
+def best_match_iou_loop(gt, pred):
+    """Per gt id (sorted), max over predicted ids of |A ∩ B| / |A ∪ B| with Python sets."""
+    out = []
+    for g in sorted(set(int(x) for x in gt if x >= 0)):
+        a = {i for i in range(len(gt)) if gt[i] == g}
+        best = 0.0
+        for p in set(int(x) for x in pred if x >= 0):
+            b = {i for i in range(len(pred)) if pred[i] == p}
+            best = max(best, len(a & b) / len(a | b))
+        out.append(best)
+    return np.array(out)

@@ -8,15 +8,20 @@ import numpy as np
 from plyfile import PlyData
 
 
-def read_gaussians_reference(path) -> dict[str, np.ndarray]:
+def read_gaussians_reference(path, rows=None) -> dict[str, np.ndarray]:
     """Activated parameters of a Gaussian PLY, computed one Gaussian and one coefficient at a time.
 
+    Args:
+        path: the PLY file.
+        rows: optional (R,) vertex indices to compute (default: all, in order).
+
     Returns:
-        dict with means (N,3), scales (N,S), quats (N,4), opacities (N,), sh (N,K,3) (float64).
+        dict with means (R,3), scales (R,S), quats (R,4), opacities (R,), sh (R,K,3) (float64).
     """
     v = PlyData.read(str(path))["vertex"]
     names = [p.name for p in v.properties]
-    n = v.count
+    rows = range(v.count) if rows is None else [int(r) for r in rows]
+    n = len(rows)
     n_rest = sum(1 for nm in names if nm.startswith("f_rest_"))
     k = n_rest // 3 + 1
     ns = 3 if "scale_2" in names else 2
@@ -27,8 +32,8 @@ def read_gaussians_reference(path) -> dict[str, np.ndarray]:
         "opacities": np.zeros(n),
         "sh": np.zeros((n, k, 3)),
     }
-    for i in range(n):
-        row = v[i]
+    for i, r in enumerate(rows):
+        row = v[r]
         out["means"][i] = [float(row["x"]), float(row["y"]), float(row["z"])]
         for s in range(ns):
             out["scales"][i, s] = math.exp(float(row[f"scale_{s}"]))

@@ -9,6 +9,7 @@ its two level-1 sub-parts. Cluster features and the fake encoder's vocabulary ar
 from __future__ import annotations
 
 import hashlib
+import json
 from pathlib import Path
 
 import numpy as np
@@ -145,7 +146,7 @@ def query_config() -> QueryConfig:
     return QueryConfig(min_root_size=0, triplet_min_size=0)
 
 
-def write_scene_output(root: Path, out: Path | None = None) -> Path:
+def write_scene_output(root: Path, out: Path | None = None, query_levels: dict | None = None) -> Path:
     """Inputs (PLY, cameras.json) under ``root/inputs`` and a scene output folder (``root/out`` by default)."""
     scene, labels = tiny_scene(), tiny_labels()
     ply = root / "inputs" / "point_cloud.ply"
@@ -161,5 +162,10 @@ def write_scene_output(root: Path, out: Path | None = None) -> Path:
     A.write_artifact(out, "clusters", clusters_frame())
     A.write_artifact(out, "edges", edges_frame())
     cfg = RunConfig(query=query_config())
-    A.write_manifest(out, {"scene": "tiny", "inputs": {"ply": str(ply), "cameras": str(cams)}, "config": to_dict(cfg)})
+    gt = {}
+    if query_levels is not None:
+        gt["lerf_query_levels"] = str(root / "inputs" / "query_levels.json")
+        Path(gt["lerf_query_levels"]).write_text(json.dumps(query_levels))
+    inputs = {"ply": str(ply), "cameras": str(cams), "gt": gt}
+    A.write_manifest(out, {"scene": "tiny", "inputs": inputs, "config": to_dict(cfg)})
     return out

@@ -51,6 +51,16 @@ def test_gallery_picks_an_object_and_a_part_query_from_the_vocabulary(scene_out)
     assert len(queries) == 2 and all(q.endswith("(tree)") for q in queries)
 
 
+def test_gallery_takes_the_best_scoring_visible_ground_truth_queries(tmp_path, monkeypatch):
+    import relags.encoders
+
+    monkeypatch.setattr(relags.encoders, "get_encoder", lambda name="minilm": FakeEncoder())
+    levels = {"cone": "object", "box": "object", "ball": "object", "top": "part", "bottom": "part"}
+    out = write_scene_output(tmp_path, query_levels=levels)
+    queries = [t for t, _ in gallery(out) if t.startswith("query")]
+    assert queries == ["query 'ball' (tree)", "query 'bottom' (tree)"]  # score ties: the first name in order
+
+
 def test_gallery_without_vocabulary_or_queries_shows_levels_and_graphs(scene_out):
     titles = [t for t, _ in gallery(scene_out, view=1, render_side=48)]
     assert titles[0] == "level 1: 12 clusters in view v1" and not any(t.startswith("query") for t in titles)

@@ -1,0 +1,135 @@
+"""The in-process pipeline: artifacts, caching per stage, reuse across variants, failures, memory."""
+
+from __future__ import annotations
+
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from relags import artifacts as A
+from relags import pipeline as P
+from relags.config import RunConfig, load_config
+from relags.errors import InputError
+
+sys.path.insert(0, str(Path(__file__).parent / "flows"))
+from tiny_synth import tiny_dataset, with_bad_scene  # noqa: E402
+
+PARQUETS = ("gaussians", "clusters", "edges", "metrics", "timings")
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    from relags.datasets import synthetic
+
+    root = tiny_dataset(tmp_path_factory.getbasetemp())
+    return synthetic.load_inputs(synthetic.list_scenes(root)[0])
+
+
+@pytest.fixture(scope="module")
+def run(tiny, tmp_path_factory):
+    out = tmp_path_factory.mktemp("pipeline") / "synthetic" / tiny.ref.name
+    return P.process_scene(tiny, RunConfig(), out), out
+
+
+def test_process_scene_writes_every_artifact_with_its_documented_schema(run, tiny):
+    res, out = run
+    assert [r.stage for r in res.records] == list(P.STAGE_NAMES) and {r.action for r in res.records} == {"ran"}
+    for name in PARQUETS:
+        import pyarrow.parquet as pq
+
+        A.check_schema(name, pq.read_schema(A.artifact_path(out, name)), name)
+    g = A.read_artifact(out, "gaussians")
+    scene = res.outputs.scene
+    assert g["gaussian_id"].tolist() == list(range(scene.n))
+    np.testing.assert_array_equal(g["kept"], g["max_weight"] > RunConfig().prune.tau_contrib)  # strict, ALGORITHMS §2
+    for lvl in ("level_1", "level_2", "level_3"):
+        np.testing.assert_array_equal(g[lvl] >= 0, g["kept"])
+    c = A.read_artifact(out, "clusters")
+    for lvl, rows in c.groupby("level"):
+        lab = g[f"level_{lvl}"].to_numpy()
+        np.testing.assert_array_equal(rows.sort_values("cluster_id")["n_gaussians"], np.bincount(lab[lab >= 0]))
+    m = A.read_artifact(out, "metrics")
+    assert set(m["scene"]) == {tiny.ref.name} and set(m["variant"]) == {"default"} and len(m) > 0
+    assert set(m["config_hash"]) == {res.manifest["config_hash"]}
+    t = A.read_artifact(out, "timings")
+    assert t["stage"].tolist() == list(P.STAGE_NAMES) and (t["peak_rss_mb"] > 0).all()
+    man = A.read_manifest(out)
+    assert man["status"] == "complete" and man["versions"]["numpy"] == np.__version__
+    assert set(man["input_hashes"]) >= {"ply", "cameras", "language", "gt"}
+    meta = A.read_meta(A.artifact_path(out, "gaussians"))
+    assert set(meta["stages"]) == {"prune", "hierarchy"} and meta["config_hash"] == man["config_hash"]
+    assert (out / "config.yaml").is_file()
+
+
+def test_a_second_run_does_no_work_and_leaves_every_file_untouched(run, tiny):
+    res, out = run
+    before = {n: (A.artifact_path(out, n).read_bytes(), A.artifact_path(out, n).stat().st_mtime_ns) for n in PARQUETS}
+    again = P.process_scene(tiny, RunConfig(), out)
+    assert {r.action for r in again.records} == {"cached"}
+    assert {n: (A.artifact_path(out, n).read_bytes(), A.artifact_path(out, n).stat().st_mtime_ns) for n in PARQUETS} == before
+    assert {s["action"] for s in A.read_manifest(out)["stages"].values()} == {"cached"}
+
+
+def test_objects_rebuilt_from_the_artifacts_equal_the_in_memory_ones(run):
+    res, out = run
+    g, c = A.read_artifact(out, "gaussians"), A.read_artifact(out, "clusters")
+    h, h2 = res.outputs.hierarchy, P.hierarchy_from_frame(g)
+    np.testing.assert_array_equal(h2.labels, h.labels)
+    for a, b in zip(h2.parents, h.parents):
+        np.testing.assert_array_equal(a, b)
+    lift, lift2 = res.outputs.lift, P.lift_from_frame(c)
+    for a, b in zip(lift2.features, lift.features):
+        np.testing.assert_allclose(a, b, rtol=0, atol=0)
+    pr = P.prune_from_frame(g)
+    np.testing.assert_array_equal(pr.kept, res.outputs.prune.kept)
+
+
+def test_changing_a_lift_setting_reruns_lift_and_the_stages_after_it_only(run, tiny, tmp_path):
+    _, out = run
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    res = P.process_scene(tiny, load_config(None, ["lift.tau_lang=1"]), copy)
+    actions = {r.stage: r.action for r in res.records}
+    assert actions == {"load": "cached", "prune": "cached", "hierarchy": "cached", "lift": "ran", "graph": "ran", "evaluate": "ran"}
+
+
+def test_a_variant_reuses_the_stages_it_shares_with_a_donor(run, tiny, tmp_path):
+    _, out = run
+    cfg = load_config(None, ["lift.method=mean"])
+    ctx = P.make_context(tiny, cfg, tmp_path / "mean", variant="rofa_off", donors=[out])
+    recs = {n: P.run_stage(ctx, n).action for n in P.STAGE_NAMES}
+    assert recs == {"load": "reused", "prune": "reused", "hierarchy": "reused", "lift": "ran", "graph": "ran", "evaluate": "ran"}
+    g_donor, g_own = A.read_artifact(out, "gaussians"), A.read_artifact(tmp_path / "mean", "gaussians")
+    assert g_own.equals(g_donor)
+    from relags.config import config_hash
+
+    assert A.read_meta(A.artifact_path(tmp_path / "mean", "gaussians"))["config_hash"] == config_hash(cfg)
+    assert set(A.read_artifact(tmp_path / "mean", "metrics")["variant"]) == {"rofa_off"}
+
+
+def test_a_truncated_ply_fails_the_load_stage_with_one_line_naming_the_file(tmp_path, tiny):
+    from relags.datasets import synthetic
+
+    bad_root = with_bad_scene(Path(tiny.ref.root), tmp_path / "bad")
+    inputs = synthetic.load_inputs(synthetic.list_scenes(bad_root, ["scene_bad"])[0])
+    with pytest.raises(InputError) as err:
+        P.process_scene(inputs, RunConfig(), tmp_path / "out")
+    man = A.read_manifest(tmp_path / "out")
+    assert man["status"] == "failed" and man["stages"]["load"]["status"] == "failed"
+    reason = man["stages"]["load"]["reason"]
+    assert "\n" not in reason and "point_cloud.ply" in reason and reason == str(err.value)
+
+
+def test_peak_memory_covers_an_allocation_made_inside_the_block():
+    with P.PeakMemory() as outer:
+        base = (P._status_kb("VmRSS") or 0) / 1024
+        block = np.ones(160 * 2**20 // 8)  # 160 MiB, touched
+        block.sum()
+        del block
+    assert outer.peak_mb >= base + 150
+    with P.PeakMemory() as small:
+        pass
+    assert small.peak_mb < outer.peak_mb - 100  # the high-water mark was reset on entry
