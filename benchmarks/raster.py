@@ -61,21 +61,37 @@ def timed(fn, reps: int) -> float:
     return float(np.median(ts))
 
 
-def bench_view(name, scene, cam, reps, ref: bool):
+def scaled_camera(cam, f: float):
+    """The same view at ``f`` times the resolution (same field of view)."""
+    from relags.scene import Camera
+
+    K = np.array(cam.K, np.float64)
+    K[:2] *= f
+    return Camera(cam.viewmat, K, max(1, round(cam.width * f)), max(1, round(cam.height * f)), cam.name)
+
+
+def bench_view(name, scene, cam, reps, ref_scale: float):
     from relags.render import rasterize
 
     rasterize(scene, cam, color=True, max_weight=True)  # warm-up (numba cache load / compile)
     t_col = timed(lambda: rasterize(scene, cam, color=True), reps)
+    c_mw = time.process_time()
     t_mw = timed(lambda: rasterize(scene, cam, color=False, max_weight=True), reps)
+    c_mw = (time.process_time() - c_mw) / reps
     fp = footprint_pixels(scene, cam)
-    line = (f"{name}: N={scene.n} {cam.width}x{cam.height}  colour {1e3 * t_col:.0f} ms  max-weight {1e3 * t_mw:.0f} ms"
-            f"  footprint evals {fp / 1e6:.1f} M = {fp / t_mw / 1e6:.0f} M/s (max-weight pass)")
-    print(line, flush=True)
-    if ref:
-        r_col = timed(lambda: rasterize(scene, cam, color=True, device="torch-cpu"), 1)
-        r_mw = timed(lambda: rasterize(scene, cam, color=False, max_weight=True, device="torch-cpu"), 1)
-        print(f"  vectorised torch-cpu reference: colour {1e3 * r_col:.0f} ms ({r_col / t_col:.1f}x slower), "
-              f"max-weight {1e3 * r_mw:.0f} ms ({r_mw / t_mw:.1f}x slower)   peak RSS {rss_mib():.0f} MiB", flush=True)
+    print(f"{name}: N={scene.n} {cam.width}x{cam.height}  colour {1e3 * t_col:.0f} ms  max-weight {1e3 * t_mw:.0f} ms"
+          f" (CPU time {1e3 * c_mw:.0f} ms)  footprint evals {fp / 1e6:.1f} M = {fp / t_mw / 1e6:.0f} M/s"
+          f"  peak RSS {rss_mib():.0f} MiB", flush=True)
+    if ref_scale > 0:
+        # the vectorised reference is slow: compare both on the same view at reduced resolution
+        small = scaled_camera(cam, ref_scale)
+        n_col = timed(lambda: rasterize(scene, small, color=True), reps)
+        n_mw = timed(lambda: rasterize(scene, small, color=False, max_weight=True), reps)
+        r_col = timed(lambda: rasterize(scene, small, color=True, device="torch-cpu"), 1)
+        r_mw = timed(lambda: rasterize(scene, small, color=False, max_weight=True, device="torch-cpu"), 1)
+        print(f"  at {small.width}x{small.height}: numba colour {1e3 * n_col:.0f} ms, max-weight {1e3 * n_mw:.0f} ms; "
+              f"vectorised torch-cpu reference colour {1e3 * r_col:.0f} ms ({r_col / n_col:.0f}x), "
+              f"max-weight {1e3 * r_mw:.0f} ms ({r_mw / n_mw:.0f}x)   peak RSS {rss_mib():.0f} MiB", flush=True)
 
 
 def main() -> None:
@@ -85,7 +101,8 @@ def main() -> None:
     ap.add_argument("--height", type=int, default=700)
     ap.add_argument("--views", type=int, default=200, help="views for max_contribution")
     ap.add_argument("--reps", type=int, default=3, help="repetitions per timing (median)")
-    ap.add_argument("--no-ref", action="store_true", help="skip the torch-cpu reference")
+    ap.add_argument("--ref-scale", type=float, default=0.25,
+                    help="resolution factor of the view used for the torch-cpu comparison (0 = skip it)")
     ap.add_argument("--garden", type=Path, default=Path(__file__).resolve().parents[2] / "shared/data/real/garden_sfm.npz")
     args = ap.parse_args()
 
@@ -100,16 +117,16 @@ def main() -> None:
     scene = generated_scene(args.n)
     cams = orbit_cameras(np.zeros(3), 3.2, args.views, args.width, args.height, 60.0, (10.0, 25.0, 40.0))
     print(f"generated scene ready, peak RSS {rss_mib():.0f} MiB", flush=True)
-    bench_view("generated", scene, cams[0], args.reps, not args.no_ref)
+    bench_view("generated", scene, cams[0], args.reps, args.ref_scale)
 
-    t = time.perf_counter()
     k = max(1, args.views // 10)
     max_contribution(scene, cams[:k])
     rss_k = rss_mib()
+    t, c = time.perf_counter(), time.process_time()
     w = max_contribution(scene, cams)
-    total = time.perf_counter() - t - 0.0
-    print(f"max_contribution: {k} + {args.views} views in {total:.1f} s ({1e3 * total / (k + args.views):.0f} ms/view); "
-          f"peak RSS after {k} views {rss_k:.0f} MiB, after {k + args.views} more {rss_mib():.0f} MiB; "
+    total, cpu = time.perf_counter() - t, time.process_time() - c
+    print(f"max_contribution over {args.views} views: {total:.1f} s wall ({1e3 * total / args.views:.0f} ms/view), "
+          f"{cpu:.1f} s CPU; peak RSS after {k} views {rss_k:.0f} MiB, after {args.views} more {rss_mib():.0f} MiB; "
           f"kept at 5e-4: {(w > 5e-4).mean():.3f}", flush=True)
 
     if args.garden.exists():
@@ -119,7 +136,7 @@ def main() -> None:
         from test_real_data import garden_scene
 
         g, gcams, _ = garden_scene(args.garden)
-        bench_view("garden", g, gcams[0], args.reps, not args.no_ref)
+        bench_view("garden", g, gcams[0], args.reps, args.ref_scale)
 
 
 if __name__ == "__main__":

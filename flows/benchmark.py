@@ -24,6 +24,7 @@ from typing import Iterable, Mapping, Sequence
 
 import pandas as pd
 import yaml
+from prefect import flow
 
 from flows.tasks import SceneSpec
 from relags import artifacts as A
@@ -339,21 +340,30 @@ def _benchmark_body(plan: BenchmarkPlan, force: bool, progress, export: bool = F
     return records, failures
 
 
+_PROGRESS: dict[str, object] = {}
+"""run id -> progress callback of the run in flight (kept out of the flow's parameters and closure:
+Prefect ships the flow object and its parameters to the workers, and a callback holds locks)."""
+
+
+@flow(name="relags-benchmark", log_prints=False, validate_parameters=False)
+def benchmark_flow(plan: BenchmarkPlan, force: bool = False, export: bool = False):
+    """Fan the plan's (scene, variant) chains out on the task runner; returns (records, failures)."""
+    return _benchmark_body(plan, force, _PROGRESS.get(plan.run_id), export)
+
+
 def run_benchmark_flow(
     plan: BenchmarkPlan, task_runner, force: bool = False, progress=None, info: Mapping | None = None, export: bool = False
 ) -> RunSummary:
     """Run the plan as the Prefect flow ``relags-benchmark`` (``relags-annotate`` with ``export``)
-    on ``task_runner`` and collect it."""
-    from prefect import flow
-
+    on ``task_runner`` and collect it into the run folder."""
     name = "relags-annotate" if export else "relags-benchmark"
-
-    @flow(name=name, task_runner=task_runner, log_prints=False, validate_parameters=False)
-    def relags_benchmark(plan: BenchmarkPlan, force: bool = False):
-        return _benchmark_body(plan, force, progress, export)
-
+    f = benchmark_flow.with_options(name=name, task_runner=task_runner, flow_run_name=f"{plan.dataset}-{plan.run_id}")
+    _PROGRESS[plan.run_id] = progress
     t0 = time.perf_counter()
-    records, failures = relags_benchmark(plan, force)
+    try:
+        records, failures = f(plan, force, export)
+    finally:
+        _PROGRESS.pop(plan.run_id, None)
     return collect_run(plan, records, failures, time.perf_counter() - t0, {"executor": "prefect-dask", **dict(info or {})})
 
 

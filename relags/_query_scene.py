@@ -53,7 +53,8 @@ def export_ply(art, result: QueryResult, path: Path) -> Path:
     i = result.gaussians
     sub = GaussianScene(
         means=sc.means[i], scales=sc.scales[i], quats=sc.quats[i], opacities=sc.opacities[i], sh=sc.sh[i],
-        kind=sc.kind, normals=None if sc.normals is None else sc.normals[i], extra={k: v[i] for k, v in sc.extra.items()},
+        kind=sc.kind, normals=None if sc.normals is None else sc.normals[i],
+        extra={k: v[i] for k, v in sc.extra.items()},
     )  # fmt: skip
     write_gaussians(sub, path)
     return Path(path)
@@ -75,7 +76,8 @@ def render_png(art, result: QueryResult, view: str, path: Path, cfg: RunConfig) 
     else:
         raise InputError(art.input_path("cameras"), f"no view {view!r} (names or 0..{len(cams) - 1})")
     sc = read_gaussians(art.input_path("ply"))
-    ind = render_indicator(indicator_scene(sc, art.labels[0] >= 0, result.gaussians), cam, cfg.render.device, cfg.render.near)
+    sub = indicator_scene(sc, art.labels[0] >= 0, result.gaussians)
+    ind = render_indicator(sub, cam, cfg.render.device, cfg.render.near)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     Image.fromarray(((ind > 0.5) * 255).astype(np.uint8)).save(path)

@@ -69,7 +69,8 @@ def _per_level(c: pd.DataFrame, L: int, path: Path) -> tuple[list, list, list]:
         if not np.array_equal(ids, np.arange(len(ids))):
             raise InputError(path, f"level {lev}: cluster ids are not 0..{len(ids) - 1}")
         sizes.append(rows["n_gaussians"].to_numpy(np.int64))
-        feats.append(np.stack(rows["feature"].to_list()).astype(np.float32) if len(rows) else np.zeros((0, 0), np.float32))
+        f = np.stack(rows["feature"].to_list()).astype(np.float32) if len(rows) else np.zeros((0, 0), np.float32)
+        feats.append(f)
         if lev < L:
             parents.append(rows["parent_id"].to_numpy(np.int64))
     return sizes, parents, feats

@@ -91,7 +91,8 @@ def _check(features: Sequence[np.ndarray], hierarchy, *texts: np.ndarray) -> Non
     L = len(features)
     for t in texts:
         if np.ndim(t) != 1 or (features[-1].size and np.shape(t)[0] != features[-1].shape[1]):
-            raise ValueError(f"expected a query embedding ({features[-1].shape[1]},) like the features, got {np.shape(t)}")
+            d = features[-1].shape[1]
+            raise ValueError(f"expected a query embedding ({d},) like the features, got {np.shape(t)}")
     if len(hierarchy.sizes) != L or len(hierarchy.parents) != L - 1 or np.shape(hierarchy.labels)[0] != L:
         raise ValueError(
             f"expected {L} feature levels to match the hierarchy's levels, got sizes {len(hierarchy.sizes)}, "
@@ -205,7 +206,9 @@ def triplet_search(
             if sm.level == om.level and sm.cluster != om.cluster and key in edge_of:
                 pairs.append((sm, om, edge_of[key]))
     pairs.sort(key=lambda p: (-p[0].score, -p[1].score, -p[2], p[0].level, p[0].cluster, p[1].cluster))
-    ok = [p for p in pairs if p[0].score >= cfg.subject_min and p[1].score >= cfg.object_min and p[2] >= cfg.relation_min]
+    ok = [
+        p for p in pairs if p[0].score >= cfg.subject_min and p[1].score >= cfg.object_min and p[2] >= cfg.relation_min
+    ]
     if ok:
         best = ok[0][0].score
         chosen, seen = [], set()

@@ -28,8 +28,9 @@ def write_scene(folder, with_edges=True):
     if with_edges:
         A.write_artifact(
             folder, "edges",
-            pd.DataFrame({"level": [2], "src": [0], "dst": [1], "geometry": [np.zeros(19)], "embedding": [np.ones(4) / 2],
-                          "predicates": [["left"]], "scores": [[0.5]], "source": ["gnn"]}),
+            pd.DataFrame({"level": [2], "src": [0], "dst": [1], "geometry": [np.zeros(19)],
+                          "embedding": [np.ones(4) / 2], "predicates": [["left"]], "scores": [[0.5]],
+                          "source": ["gnn"]}),
         )  # fmt: skip
     A.write_json_atomic(folder / "manifest.json", {"manifest_version": A.MANIFEST_VERSION, "inputs": {"ply": "/x.ply"},
                                                    "config": to_dict(RunConfig())})  # fmt: skip

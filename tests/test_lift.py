@@ -131,12 +131,14 @@ def boxes():
     scene, box, face = boxes_scene(
         [(-1.2, 0, 0), (1.2, 0, 0)], [(1, 1, 1), (1, 0.8, 1.2)], [(0.9, 0.1, 0.1), (0.1, 0.8, 0.2)]
     )
-    cams = ring_cameras(24)
+    # τ_lang = 3 can only reject a view when a cluster has ≥ 11 views: one outlier among n views
+    # scores z = −(n − 1)/√n at best.
+    cams = ring_cameras(12)
     rng = np.random.default_rng(3)
     cf, pf = unit(rng.normal(size=(2, 8))), unit(rng.normal(size=(12, 8)))
     outlier = unit(rng.normal(size=8))
     clean = planted_views(scene, cams, box, face, cf, pf)
-    noisy = planted_views(scene, cams, box, face, cf, pf, outlier_views=(3, 15), outlier_feat=outlier)
+    noisy = planted_views(scene, cams, box, face, cf, pf, outlier_views=(5,), outlier_feat=outlier)
     h = build_hierarchy(scene, cams, clean, HierarchyConfig())
     return scene, box, cams, clean, noisy, h, cf
 
@@ -163,7 +165,7 @@ def test_rofa_rejects_planted_outlier_views_end_to_end(boxes):
     for c, b in enumerate(_top_class(h, box)):
         np.testing.assert_allclose(r.features[2][c], cf[b], atol=1e-5)  # the outliers are gone
         assert float(m.features[2][c] @ cf[b]) < 0.999  # the mean is pulled away by them
-        assert r.n_views_kept[2][c] == r.n_views[2][c] - 2
+        assert r.n_views_kept[2][c] == r.n_views[2][c] - 1 == 11
 
 
 def test_lifting_without_the_cache_rasterises_again_and_agrees(boxes):

@@ -146,8 +146,9 @@ def test_tree_search_matches_the_recursive_reference_on_random_hierarchies(seed)
     cfg = QueryConfig(min_root_size=200, top_roots=6, keep_roots=4, min_child_fraction=0.05)
     r = tree_search(text, feats, h, cfg)
     ref, gauss = tree_search_ref(
-        text, feats, h.labels, h.parents, h.sizes, cfg.top_roots, cfg.min_root_size, cfg.keep_roots, cfg.min_child_fraction
-    )
+        text, feats, h.labels, h.parents, h.sizes,
+        cfg.top_roots, cfg.min_root_size, cfg.keep_roots, cfg.min_child_fraction,
+    )  # fmt: skip
     assert [(m.level, m.cluster) for m in r.matches] == [(lv, c) for lv, c, _ in ref]
     np.testing.assert_allclose([m.score for m in r.matches], [s for _, _, s in ref], rtol=1e-5, atol=1e-6)
     np.testing.assert_array_equal(r.gaussians, gauss)

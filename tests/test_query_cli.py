@@ -52,8 +52,8 @@ def stored_scene(folder, enc, names=("mug", "table"), gt_labels=None):
     write_cameras_json([Camera(np.eye(4), np.array([[40.0, 0, 32], [0, 40, 24], [0, 0, 1]]), 64, 48, "v0")], cams)
     lab = np.repeat([0, 1], n // 2)
     out = folder / "out"
-    A.write_artifact(out, "gaussians", pd.DataFrame({"gaussian_id": np.arange(n), "kept": np.ones(n, bool),
-                     "max_weight": np.ones(n, np.float32), "level_1": lab, "level_2": lab, "level_3": lab}))  # fmt: skip
+    g = {"gaussian_id": np.arange(n), "kept": np.ones(n, bool), "max_weight": np.ones(n, np.float32)}
+    A.write_artifact(out, "gaussians", pd.DataFrame({**g, "level_1": lab, "level_2": lab, "level_3": lab}))
     e = enc.encode(list(names))
     rows = [{"level": lev, "cluster_id": c, "parent_id": c if lev < 3 else -1, "n_gaussians": n // 2,
              "centroid": means[lab == c].mean(0), "feature": e[c], "n_views": 1, "n_views_kept": 1}
@@ -70,7 +70,8 @@ def stored_scene(folder, enc, names=("mug", "table"), gt_labels=None):
 def test_query_cli_prints_the_match_exports_the_ply_and_renders_the_mask(tmp_path, fake_encoder, capsys):
     out, sc = stored_scene(tmp_path / "s", fake_encoder)
     ply, png = tmp_path / "mug.ply", tmp_path / "mug.png"
-    assert main(["query", str(out), "mug", "--export", str(ply), "--render", "v0", "--out", str(png), "--set", "query.min_root_size=10"]) == 0
+    args = ["query", str(out), "mug", "--export", str(ply), "--render", "v0", "--out", str(png)]
+    assert main([*args, "--set", "query.min_root_size=10"]) == 0
     text = capsys.readouterr().out
     assert "level 3 cluster 0 score 1.0000" in text and "64 Gaussians" in text
     got = read_gaussians(ply)
@@ -102,8 +103,9 @@ def test_evaluate_cli_writes_metrics_parquet_for_a_scannet_layout_scene(tmp_path
     root = tmp_path / "scannet"
     scene = root / "scene0000_00"
     out, sc = stored_scene(scene, fake_encoder, names=(names[0], names[1]))  # wall, floor
-    write_points_ply(scene / "scene0000_00_vh_clean_2.labels.ply",
-                     PointCloud(sc.means.astype(np.float64), None, {"label": np.repeat([ids[0], ids[1]], 64).astype(np.uint16)}))  # fmt: skip
+    label = np.repeat([ids[0], ids[1]], 64).astype(np.uint16)
+    cloud = PointCloud(sc.means.astype(np.float64), None, {"label": label})
+    write_points_ply(scene / "scene0000_00_vh_clean_2.labels.ply", cloud)
     assert main(["evaluate", str(out), "--dataset", "scannet", "--root", str(root)]) == 0
     m = A.read_artifact(out, "metrics")
     assert set(m.columns) == {"dataset", "scene", "task", "metric", "k", "value", "variant", "config_hash"}

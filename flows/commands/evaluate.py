@@ -11,7 +11,7 @@ def register(app: typer.Typer) -> None:
     @app.command("evaluate")
     def evaluate(
         scene_out: Path = typer.Argument(..., help="A scene output folder written by the pipeline."),
-        dataset: str = typer.Option(..., "--dataset", help="Dataset adapter: scannet, 3dssg, lerf, scannetpp, synthetic."),
+        dataset: str = typer.Option(..., "--dataset", help="Adapter: scannet, 3dssg, lerf, scannetpp, synthetic."),
         root: Path = typer.Option(..., "--root", help="The dataset root (ground truth is read from there)."),
         scene: str = typer.Option("", "--scene", help="Scene name (default: the manifest's, else the folder name)."),
     ) -> None:

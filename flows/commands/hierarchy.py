@@ -24,7 +24,8 @@ def scene_paths(scene_dir: Path) -> tuple[Path, Path, Path]:
     """(ply, cameras.json, language_features folder) of a scene folder; InputError when missing."""
     from relags.errors import DatasetError
 
-    ply, cams, lang = scene_dir / PLY_REL, scene_dir / "model" / "cameras.json", scene_dir / "source" / "language_features"
+    ply, cams = scene_dir / PLY_REL, scene_dir / "model" / "cameras.json"
+    lang = scene_dir / "source" / "language_features"
     for p in (ply, cams, lang):
         if not p.exists():
             raise DatasetError(p, "scene folder is missing this file (expected the trained-model layout)")

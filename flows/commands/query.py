@@ -30,13 +30,13 @@ def _with_overrides(cfg, sets):
 def register(app: typer.Typer) -> None:
     @app.command("query")
     def query(
-        scene_out: Path = typer.Argument(..., help="A scene output folder (gaussians/clusters/edges.parquet, manifest.json)."),
+        scene_out: Path = typer.Argument(..., help="Scene output folder (the pipeline's artifacts)."),
         text: Optional[str] = typer.Argument(None, help="Query text, e.g. 'the keyboard of the laptop'."),
         triplet: Optional[str] = typer.Option(None, "--triplet", help="Triplet query 'subject|predicate|object'."),
         export: Optional[Path] = typer.Option(None, "--export", help="Write the selected Gaussians as an INRIA PLY."),
         render: Optional[str] = typer.Option(None, "--render", help="Camera name or index to render the mask in."),
         out: Optional[Path] = typer.Option(None, "--out", help="PNG path for --render."),
-        set_: Optional[list[str]] = typer.Option(None, "--set", help=SET_HELP + " Applies on top of the scene's recorded config."),
+        set_: Optional[list[str]] = typer.Option(None, "--set", help=SET_HELP + " Over the recorded config."),
     ) -> None:
         """Select Gaussians by multi-hierarchy tree search (text) or on the scene graph (--triplet)."""
         from dataclasses import replace
@@ -57,7 +57,8 @@ def register(app: typer.Typer) -> None:
             extra = ""
             if res.objects:
                 o = res.objects[i]
-                extra = f"  object level {o.level} cluster {o.cluster} score {o.score:.4f}  relation {res.relations[i]:.4f}"
+                extra = f"  object level {o.level} cluster {o.cluster} score {o.score:.4f}"
+                extra += f"  relation {res.relations[i]:.4f}"
             typer.echo(f"  level {m.level} cluster {m.cluster} score {m.score:.4f}{extra}")
         if export is not None:
             typer.echo(f"wrote {export_ply(art, res, export)}")

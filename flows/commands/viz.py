@@ -13,7 +13,10 @@ from typing import Optional
 
 import typer
 
-COLOR_BY_HELP = "What to show: rgb, level1, level2, level3 (beside the RGB render), levels (all), or query:TEXT (query:s|p|o for a triplet)."
+COLOR_BY_HELP = (
+    "What to show: rgb, level1, level2, level3 (beside the RGB render), levels (all), "
+    "or query:TEXT (query:s|p|o for a triplet)."
+)
 VOCAB_HELP = "Class names, one per line, to label clusters (default: the 160 3DSSG classes when available)."
 
 
@@ -53,7 +56,13 @@ def _write_png(data: bytes, out: Path) -> Path:
 
 
 def render_scene_output(
-    scene_out: Path, view: int, color_by: str, out: Path, vocab: Optional[Path] = None, width: int = 0, device: str = "cpu"
+    scene_out: Path,
+    view: int,
+    color_by: str,
+    out: Path,
+    vocab: Optional[Path] = None,
+    width: int = 0,
+    device: str = "cpu",
 ) -> Path:
     """Render view ``view`` of a scene output folder as ``color_by`` says and write a PNG to ``out``.
 
@@ -103,10 +112,12 @@ def render_scene_output(
         names = cluster_names(so.features, voc, enc) if voc else {}
         res = run_query(so, q, enc, None, cfg)
         title = " | ".join(q) if isinstance(q, tuple) else q
-        fig = overlay_figure(query_overlay(v, res, so.labels, names), f"{title} ({res.mode}, {np.size(res.gaussians)} Gaussians)")
+        title = f"{title} ({res.mode}, {np.size(res.gaussians)} Gaussians)"
+        fig = overlay_figure(query_overlay(v, res, so.labels, names), title)
         data = png_bytes(fig, max(640, cam.width))
     else:
-        raise InputError(None, f"--color-by {color_by!r}: expected rgb, level1..level{so.n_levels}, levels or query:TEXT")
+        expected = f"rgb, level1..level{so.n_levels}, levels or query:TEXT"
+        raise InputError(None, f"--color-by {color_by!r}: expected {expected}")
     return _write_png(data, out)
 
 
@@ -153,7 +164,8 @@ def viewer_export(scene_out: Path, out_dir: Path, query: Optional[str] = None, p
     so = load_scene_output(scene_out)
     paths = export_levels_ply(so.scene, so.labels, out_dir)
     if point_cloud:
-        paths += [export_point_cloud(so.scene, label_rgb(lab), out_dir / f"level_{i}_points.ply") for i, lab in enumerate(so.labels, 1)]
+        for i, lab in enumerate(so.labels, start=1):
+            paths.append(export_point_cloud(so.scene, label_rgb(lab), out_dir / f"level_{i}_points.ply"))
     if query:
         res = run_query(so, parse_query(query), None, None, None)
         second = cluster_members(so.labels, res.objects) if res.objects else None

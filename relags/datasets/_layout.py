@@ -30,7 +30,9 @@ log = logging.getLogger(__name__)
 _PKG_ROOT = Path(__file__).resolve().parents[2]
 PLY_PATTERNS = ("model/point_cloud", "point_cloud")
 PLY_FLAT = ("model/point_cloud.ply", "point_cloud.ply")
-CAMERAS = ("model/cameras.json", "cameras.json", "source/sparse/0", "sparse/0", "source/transforms.json", "transforms.json")
+CAMERAS = (
+    "model/cameras.json", "cameras.json", "source/sparse/0", "sparse/0", "source/transforms.json", "transforms.json",
+)  # fmt: skip
 LANGUAGE = ("source/language_features", "language_features")
 IMAGES = ("source/images", "images")
 
@@ -90,7 +92,9 @@ def scene_paths(folder: Path) -> dict[str, Path | None]:
     }
 
 
-def scene_refs(dataset: str, root: Path, names: Sequence[str], requested: Sequence[str] | None, folder_of) -> list[SceneRef]:
+def scene_refs(
+    dataset: str, root: Path, names: Sequence[str], requested: Sequence[str] | None, folder_of
+) -> list[SceneRef]:
     """Scene references, checking that each folder exists.
 
     Args:
@@ -114,7 +118,8 @@ def scene_refs(dataset: str, root: Path, names: Sequence[str], requested: Sequen
     present = [n for n in names if safe_join(root, folder_of(n)).is_dir()]
     missing = [n for n in names if n not in present]
     if not present:
-        raise DatasetError(root, f"none of the {len(names)} {dataset} benchmark scenes is present (e.g. {folder_of(names[0])})")
+        example = folder_of(names[0])
+        raise DatasetError(root, f"none of the {len(names)} {dataset} benchmark scenes is present (e.g. {example})")
     if missing:
         log.warning("%s: %d benchmark scenes absent under %s: %s", dataset, len(missing), root, ", ".join(missing))
     return [SceneRef(dataset, n, root) for n in present]

@@ -183,7 +183,7 @@ def build_gaussians(room: Room, rng: np.random.Generator, n_target: int, kind: s
     Returns:
         (GaussianScene, Labels); surface splats first, then free floaters, then hidden ones.
     """
-    area_shell = sum(p.area() for o in room.objects if o.mount == "shell" for p in o.prims()) / 6.0 * 1.0
+    area_shell = sum(p.area() for o in room.objects if o.mount == "shell" for p in o.prims()) / 2.0  # one face per slab
     area_obj = sum(p.area() for o in room.objects if o.mount != "shell" for p in o.prims())
     spacing = np.sqrt((area_shell + 4 * area_obj) / max(n_target, 10))
     probe = surface_samples(room, spacing, spacing / 2, None)[0]

@@ -29,7 +29,7 @@ def write_png(path: Path, img: np.ndarray) -> None:
     """Write a uint8 (H, W[, 3]) or uint16 (H, W) image as PNG with fixed settings."""
     path.parent.mkdir(parents=True, exist_ok=True)
     buf = io.BytesIO()
-    Image.fromarray(img).save(buf, format="PNG", compress_level=6, optimize=False)
+    Image.fromarray(img).save(buf, format="PNG", compress_level=1, optimize=False)
     path.write_bytes(buf.getvalue())
 
 
@@ -98,7 +98,10 @@ def mask_polygons(mask: np.ndarray) -> list[np.ndarray]:
         x, y = line[:, 0] - 1, line[:, 1] - 1
         area = 0.5 * float(np.dot(x[:-1], y[1:]) - np.dot(x[1:], y[:-1]))
         if area > 0:  # contourpy walks outer boundaries with the region on the left: positive area
-            out.append(np.stack([x, y], 1))
+            pts = np.stack([x, y], 1)[:-1]  # the line repeats its first point at the end
+            prev, nxt = np.roll(pts, 1, 0), np.roll(pts, -1, 0)
+            turn = (pts[:, 0] - prev[:, 0]) * (nxt[:, 1] - pts[:, 1]) - (pts[:, 1] - prev[:, 1]) * (nxt[:, 0] - pts[:, 0])
+            out.append(pts[np.abs(turn) > 1e-9])  # collinear points dropped
     return out
 
 

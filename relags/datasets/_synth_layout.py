@@ -105,7 +105,7 @@ class Placer:
         self.items: dict[int, list[tuple]] = {}  # support key -> footprints
         self.keepout: list[tuple] = []
 
-    def _free(self, rect, height) -> bool:
+    def _free(self, rect) -> bool:
         W, D, _ = self.room.size
         corners = _rect_corners(*rect)
         if corners[:, 0].min() < -1e-6 or corners[:, 1].min() < -1e-6 or corners[:, 0].max() > W + 1e-6 or corners[:, 1].max() > D + 1e-6:
@@ -134,7 +134,7 @@ class Placer:
             s = self.rng.uniform(a, w.length - a)
             gap = 0.0 if self.rng.random() < 0.7 else self.rng.uniform(0.05, 0.12)
             c = w.start + w.e * s + w.n * (b + gap)
-            if self._free((c, w.yaw, (a, b)), obj.height):
+            if self._free((c, w.yaw, (a, b))):
                 return self.add(obj, w.yaw, (c[0], c[1], 0.0), wall=wi)
         return None
 
@@ -146,11 +146,11 @@ class Placer:
                 c = self.rng.uniform([0.3, 0.3], [W - 0.3, D - 0.3])
             else:
                 c = np.asarray(center) + self.rng.uniform(-spread, spread, 2)
-            if self._free((c, y, obj.footprint), obj.height):
+            if self._free((c, y, obj.footprint)):
                 return self.add(obj, y, (c[0], c[1], 0.0))
         return None
 
-    def on_wall(self, obj: Obj, z_range, inwall: bool = False, tries: int = 40) -> int | None:
+    def on_wall(self, obj: Obj, z_range, tries: int = 40) -> int | None:
         H = self.room.size[2]
         for _ in range(tries):
             wi = int(self.rng.integers(4))
@@ -219,41 +219,10 @@ def layout_room(rng: np.random.Generator, n_objects: tuple[int, int]) -> Room:
         return len(room.objects) - n_shell
 
     if rng.random() < 0.7:
-        pl.on_wall(lib.door(rng), (0, 0), inwall=True)
+        pl.on_wall(lib.door(rng), (0, 0))
     for _ in range(int(rng.integers(0, 3))):
-        pl.on_wall(lib.window(rng), (0.8, 1.2), inwall=True)
-    hosts: list[int] = []
-    group = rng.choice(["dining", "desk", "lounge"], p=[0.5, 0.3, 0.2])
-    W, D, _ = size
-    if group == "desk":
-        t = pl.against_wall(lib.desk(rng))
-        if t is not None:
-            hosts.append(t)
-            d = room.objects[t]
-            fwd = np.array([-np.sin(d.yaw), np.cos(d.yaw)])
-            c = d.position[:2] + fwd * (d.footprint[1] + 0.35)
-            pl.free_floor(lib.chair(rng), yaw=d.yaw + np.pi, center=c, spread=0.15)
-    if group == "lounge":
-        s = pl.against_wall(lib.sofa(rng))
-        if s is not None:
-            so = room.objects[s]
-            fwd = np.array([-np.sin(so.yaw), np.cos(so.yaw)])
-            t = pl.free_floor(lib.table(rng, "coffee table"), yaw=so.yaw, center=so.position[:2] + fwd * (so.footprint[1] + 0.55), spread=0.1)
-            if t is not None:
-                hosts.append(t)
-    if group == "dining" or not hosts:
-        t = pl.free_floor(lib.table(rng), yaw=float(rng.choice([0, np.pi / 2])) + rng.uniform(-0.2, 0.2), center=(W / 2, D / 2), spread=0.5)
-        if t is not None:
-            hosts.append(t)
-            tb = room.objects[t]
-            tmpl = lib.chair(rng)
-            sides = rng.permutation(4)[: int(rng.integers(2, 5))]
-            for k in sides:
-                ang = tb.yaw + k * np.pi / 2
-                half = tb.footprint[0] if k % 2 == 1 else tb.footprint[1]
-                d = np.array([-np.sin(ang), np.cos(ang)])  # towards side k
-                c = tb.position[:2] + d * (half + tmpl.footprint[1] + rng.uniform(0.05, 0.2))
-                pl.free_floor(tmpl, yaw=ang + np.pi, center=c, spread=0.02, tries=5)
+        pl.on_wall(lib.window(rng), (0.8, 1.2))
+    hosts = _central_group(rng, pl, str(rng.choice(["dining", "desk", "lounge"], p=[0.5, 0.3, 0.2])))
     big = ["bookshelf", "cabinet", "wardrobe", "bed", "nightstand", "bookshelf", "cabinet"]
     for name in rng.permutation(big)[: int(rng.integers(1, 4))]:
         if count() >= target:
@@ -268,12 +237,59 @@ def layout_room(rng: np.random.Generator, n_objects: tuple[int, int]) -> Room:
         pl.on_wall(lib.picture(rng), (1.2, 1.6))
     if rng.random() < 0.4:
         pl.on_wall(lib.clock(rng), (1.7, 2.0))
+    _fill_supports(rng, pl, hosts, lambda: count() < target)
+    _ensure_duplicate(rng, pl, hosts, n_shell)
+    return room
+
+
+def _central_group(rng, pl: Placer, group: str) -> list[int]:
+    """A desk with a chair, a sofa with a coffee table, or (also as fallback) a table with 2–4 chairs.
+
+    Returns:
+        Indices of the objects that offer support surfaces.
+    """
+    room, hosts = pl.room, []
+    W, D, _ = room.size
+    if group == "desk":
+        t = pl.against_wall(lib.desk(rng))
+        if t is not None:
+            hosts.append(t)
+            d = room.objects[t]
+            fwd = np.array([-np.sin(d.yaw), np.cos(d.yaw)])
+            pl.free_floor(lib.chair(rng), yaw=d.yaw + np.pi, center=d.position[:2] + fwd * (d.footprint[1] + 0.35), spread=0.15)
+    if group == "lounge":
+        s = pl.against_wall(lib.sofa(rng))
+        if s is not None:
+            so = room.objects[s]
+            fwd = np.array([-np.sin(so.yaw), np.cos(so.yaw)])
+            c = so.position[:2] + fwd * (so.footprint[1] + 0.55)
+            t = pl.free_floor(lib.table(rng, "coffee table"), yaw=so.yaw, center=c, spread=0.1)
+            if t is not None:
+                hosts.append(t)
+    if group == "dining" or not hosts:
+        yaw = float(rng.choice([0, np.pi / 2])) + rng.uniform(-0.2, 0.2)
+        t = pl.free_floor(lib.table(rng), yaw=yaw, center=(W / 2, D / 2), spread=0.5)
+        if t is not None:
+            hosts.append(t)
+            tb = room.objects[t]
+            tmpl = lib.chair(rng)  # one template: the chairs are identical ("same as")
+            for k in rng.permutation(4)[: int(rng.integers(2, 5))]:
+                ang = tb.yaw + k * np.pi / 2
+                half = tb.footprint[0] if k % 2 == 1 else tb.footprint[1]
+                d = np.array([-np.sin(ang), np.cos(ang)])  # towards side k
+                c = tb.position[:2] + d * (half + tmpl.footprint[1] + rng.uniform(0.05, 0.2))
+                pl.free_floor(tmpl, yaw=ang + np.pi, center=c, spread=0.02, tries=5)
+    return hosts
+
+
+def _fill_supports(rng, pl: Placer, hosts: list[int], more) -> None:
+    """Put small things on the hosts' surfaces while ``more()``: pillows on beds, books/boxes in shelves, the rest on tops."""
     small = sorted(lib.ON_SURFACE)
-    guard = 0
-    while count() < target and hosts and guard < 60:
-        guard += 1
+    for _ in range(60):
+        if not (more() and hosts):
+            return
         h = hosts[int(rng.integers(len(hosts)))]
-        host = room.objects[h]
+        host = pl.room.objects[h]
         if host.cls == "bed":
             pl.on_support(lib.pillow(rng), h, kinds=("bed",))
             continue
@@ -283,8 +299,6 @@ def layout_room(rng: np.random.Generator, n_objects: tuple[int, int]) -> Room:
             pl.on_support(obj, h, kinds=("shelf",))
             continue
         pl.on_support(lib.ON_SURFACE[name](rng), h, kinds=("top",))
-    _ensure_duplicate(rng, pl, hosts, n_shell)
-    return room
 
 
 def _ensure_duplicate(rng, pl: Placer, hosts: list[int], n_shell: int) -> None:

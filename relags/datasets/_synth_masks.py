@@ -43,11 +43,12 @@ class MaskDefects:
 
 
 def _relabel(lab: np.ndarray) -> tuple[np.ndarray, int]:
-    valid = lab >= 0
-    u, inv = np.unique(lab[valid], return_inverse=True)
-    out = np.full(lab.shape, -1, np.int64)
-    out[valid] = inv
-    return out, len(u)
+    """Labels renumbered 0..n−1 in increasing order of the old labels (−1 stays −1)."""
+    if not (lab >= 0).any():
+        return np.full(lab.shape, -1, np.int64), 0
+    present = np.bincount(lab[lab >= 0].ravel()) > 0
+    new = np.cumsum(present) - 1
+    return np.where(lab >= 0, new[np.maximum(lab, 0)], -1), int(present.sum())
 
 
 def jitter(lab: np.ndarray, rng: np.random.Generator, prob: float, passes: int) -> np.ndarray:
@@ -135,6 +136,11 @@ def majority(lab: np.ndarray, n: int, gt: np.ndarray) -> np.ndarray:
     if not ok.any():
         return out
     base = int(gt.max()) + 1
+    if n * base <= 1 << 22:  # dense histogram; argmax takes the smallest id on ties
+        hist = np.bincount(lab[ok].astype(np.int64) * base + gt[ok], minlength=n * base).reshape(n, base)
+        seen = hist.max(1) > 0
+        out[seen] = hist[seen].argmax(1)
+        return out
     key, cnt = np.unique(lab[ok].astype(np.int64) * base + gt[ok], return_counts=True)
     m, g = key // base, key % base
     order = np.lexsort((-cnt, m))
@@ -145,14 +151,15 @@ def majority(lab: np.ndarray, n: int, gt: np.ndarray) -> np.ndarray:
 
 
 def _level(gt: np.ndarray, parent: np.ndarray | None, rng, d: MaskDefects, passes: int):
-    j = jitter(gt, rng, d.jitter_prob, passes)
+    j = gt_j = jitter(gt, rng, d.jitter_prob, passes)
     if parent is not None:
         j = np.where((parent >= 0) & (j >= 0), parent * (int(gt.max()) + 2) + j, -1)
     lab, n = _relabel(j)
     lab, n = split(lab, n, rng, d.split_prob)
     lab, n = merge(lab, n, rng, d.merge_prob, parent)
     lab, n = miss(lab, n, rng, d)
-    return lab, n, majority(lab, n, j if parent is None else np.where(j >= 0, j % (int(gt.max()) + 2), -1))
+    src = gt_j if parent is None else np.where(j >= 0, j % (int(gt.max()) + 2), -1)
+    return lab, n, majority(lab, n, src), src
 
 
 @dataclass(frozen=True, eq=False)
@@ -167,33 +174,39 @@ class ViewMasks:
 
 
 def adopt(child: np.ndarray, nc: int, src: np.ndarray, parent: np.ndarray, owner: np.ndarray,
-          parent_gt: np.ndarray) -> tuple[np.ndarray, int, np.ndarray]:
+          parent_src: np.ndarray, share: float = 0.1) -> tuple[np.ndarray, int, np.ndarray]:
     """Fold "orphan" child masks into a sibling.
 
-    A child mask is an orphan when its ground-truth label belongs to another parent than the one
-    its parent mask shows (a sliver of the wall's part inside the table's object mask, left by the
-    parent's boundary jitter). It joins the largest non-orphan sibling inside the same parent mask,
-    or is dropped when there is none.
+    A parent mask REPRESENTS the ground-truth labels covering at least ``share`` of it (one
+    object, or two after a merge). A child mask whose label belongs to a parent it does not
+    represent is an orphan (a sliver of the wall's part inside the table's object mask, left by
+    the parent's boundary jitter); it joins the largest non-orphan sibling inside the same parent
+    mask, or is dropped when there is none.
 
     Args:
         child: (H, W) child masks 0..nc−1 (−1 none), each inside one ``parent`` mask.
         src: (nc,) ground-truth label of each child mask.
         parent: (H, W) parent masks.
-        owner: (nc,) ground-truth parent id of each child's label.
-        parent_gt: (n_parent,) ground-truth id each parent mask shows.
+        owner: (nc,) ground-truth parent label of each child's label.
+        parent_src: (H, W) the (jittered) ground-truth labels the parent masks were made from.
 
     Returns:
         The new child map, its mask count and each mask's ground-truth label.
     """
     par = majority(child, nc, parent)
-    bad = (owner != parent_gt[np.maximum(par, 0)]) | (par < 0)
+    ok = (parent >= 0) & (parent_src >= 0)
+    base = int(parent_src.max()) + 2
+    key, cnt = np.unique(parent[ok].astype(np.int64) * base + parent_src[ok], return_counts=True)
+    area = np.bincount(parent[parent >= 0], minlength=int(parent.max()) + 1)
+    rep = set((key[cnt >= share * area[key // base]]).tolist())
+    bad = np.array([p < 0 or int(p) * base + int(o) not in rep for p, o in zip(par, owner)], bool)
     if not bad.any():
         return child, nc, src
-    area = np.bincount(child[child >= 0], minlength=nc)
+    carea = np.bincount(child[child >= 0], minlength=nc)
     target = np.arange(nc)
     for k in np.flatnonzero(bad):
         sib = np.flatnonzero(~bad & (par == par[k]))
-        target[k] = sib[np.argmax(area[sib])] if len(sib) else -1
+        target[k] = sib[np.argmax(carea[sib])] if len(sib) else -1
     kept = np.unique(target[target >= 0])
     lab, n = _relabel(np.where(child >= 0, target[np.maximum(child, 0)], -1))
     return lab, n, src[kept]
@@ -210,13 +223,13 @@ def make_masks(ids: np.ndarray, names: dict, rng: np.random.Generator, d: MaskDe
         d: defect rates.
     """
     passes = max(1, int(round(d.jitter_passes * ids.shape[2] / 160)))
-    L, nl, lo = _level(ids[0], None, rng, d, passes)
-    M, nm, mo = _level(ids[1], L, rng, d, passes)
+    L, nl, lo, Lsrc = _level(ids[0], None, rng, d, passes)
+    M, nm, mo, Msrc = _level(ids[1], L, rng, d, passes)
     own = np.array([names["part_object"].get(int(g), -2) for g in mo], np.int64)
-    M, nm, mo = adopt(M, nm, mo, L, own, lo)
-    S, ns, so = _level(ids[2], M, rng, d, passes)
+    M, nm, mo = adopt(M, nm, mo, L, own, Lsrc)
+    S, ns, so, _ = _level(ids[2], M, rng, d, passes)
     own = np.array([names["subpart_part"].get(int(g), -2) for g in so], np.int64)
-    S, ns, so = adopt(S, ns, so, M, own, mo)
+    S, ns, so = adopt(S, ns, so, M, own, np.where(M >= 0, Msrc, -1))
     t_l = [names["object"].get(int(g), "object") for g in lo]
     t_m = [names["part"].get(int(g), "object") for g in mo]
     t_s = [names["subpart"].get(int(g), "object") for g in so]

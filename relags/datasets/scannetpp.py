@@ -86,7 +86,8 @@ def _label_matrix(path: Path, n_rows: int, n: int | None) -> np.ndarray:
     except (OSError, ValueError) as e:
         raise DatasetError(path, f"cannot read query labels: {e}") from None
     if lab.ndim != 2 or lab.shape[0] != n_rows or not np.issubdtype(lab.dtype, np.integer):
-        raise DatasetError(path, f"expected ({n_rows}, N) integer labels (one row per query), got {lab.dtype} {lab.shape}")
+        msg = f"expected ({n_rows}, N) integer labels (one row per query), got {lab.dtype} {lab.shape}"
+        raise DatasetError(path, msg)
     if n is not None and lab.shape[1] != n:
         raise DatasetError(path, f"expected {n} labels per query, got {lab.shape[1]}")
     return lab.astype(np.int64)
@@ -113,7 +114,8 @@ def load_queries(inputs: SceneInputs, n_vertices: int | None = None) -> list[Rel
         else:
             cand = [folder / f"{qid}.txt", folder / f"{qid}.npy"]
             lp = next((c for c in cand if c.is_file()), cand[0])
-        out.append(RelationQuery(qid, r["subject"].strip(), r["predicate"].strip(), r["object"].strip(), _read_labels(lp, n_vertices)))
+        labels = _read_labels(lp, n_vertices)
+        out.append(RelationQuery(qid, r["subject"].strip(), r["predicate"].strip(), r["object"].strip(), labels))
     return out
 
 

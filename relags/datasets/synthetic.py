@@ -36,6 +36,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import shutil
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -176,14 +177,22 @@ def _render(scene, cams, labels):
         yield cam, rgb, ids
 
 
-def generate_scene(out: Path, name: str, seed: int, index: int, cfg: SynthConfig) -> Path:
-    """Generate and write one scene folder ``out/name``; returns it."""
-    from relags.encoders import get_encoder
-    from relags.io import PointCloud, write_gaussians
-    from relags.io.cameras import write_cameras_json
-    from relags.io.colmap import write_colmap_text
-    from relags.io.language import write_language_features
+@dataclass(frozen=True, eq=False)
+class Built:
+    """One scene in memory: room, Gaussians + labels, cameras, geometry, relations, names."""
 
+    room: object
+    scene: object
+    labels: object
+    cams: list
+    geom: dict
+    rels: list
+    names: dict
+    classes: list
+
+
+def build_scene(seed: int, index: int, cfg: SynthConfig) -> Built:
+    """Lay out scene ``index`` of ``seed`` and make its Gaussians, cameras and relations (nothing written)."""
     preset = SIZES[cfg.size]
     room = layout_room(np.random.default_rng([seed, index, 0]), cfg.n_objects)
     scene, labels = build_gaussians(room, np.random.default_rng([seed, index, 1]), preset.gaussians, cfg.kind, cfg.sh_degree,
@@ -191,63 +200,104 @@ def generate_scene(out: Path, name: str, seed: int, index: int, cfg: SynthConfig
     cams = make_cameras(room, np.random.default_rng([seed, index, 2]), preset.views, preset.width, preset.height)
     geom = object_geometry(room)
     rels = derive_relations(room, geom, cams[0].viewmat)
-    names = _names(room)
-    classes = [o.cls for o in room.objects]
+    return Built(room, scene, labels, cams, geom, rels, _names(room), [o.cls for o in room.objects])
 
+
+def _colors8(scene) -> np.ndarray:
+    return np.clip(np.rint(scene.base_colors * 255), 0, 255).astype(np.uint8)
+
+
+def _write_model(d: Path, b: Built) -> None:
+    from relags.io import PointCloud, write_gaussians
+    from relags.io.cameras import write_cameras_json
+    from relags.io.colmap import write_colmap_text
+
+    write_gaussians(b.scene, d / "model" / "point_cloud" / "iteration_30000" / "point_cloud.ply")
+    write_cameras_json(b.cams, d / "model" / "cameras.json")
+    (d / "source" / "sparse" / "0").mkdir(parents=True, exist_ok=True)
+    surf = np.flatnonzero(b.labels.floater == 0)
+    pick = surf[np.linspace(0, len(surf) - 1, min(2000, len(surf))).astype(int)]
+    pts = PointCloud(xyz=b.scene.means[pick].astype(np.float64), colors=_colors8(b.scene)[pick])
+    write_colmap_text(b.cams, d / "source" / "sparse" / "0", pts)
+
+
+def _pick_outliers(vm, classes: list[str], k: int, rng: np.random.Generator, view: str):
+    """Choose ``k`` of the view's object masks (shell excluded) and a wrong class for each."""
+    elig = np.flatnonzero([g > 0 and classes[g - 1] not in SHELL for g in vm.l_object])
+    chosen = np.sort(rng.choice(elig, size=min(max(k, 0), len(elig)), replace=False)) if len(elig) else elig
+    pool = [c for c in CLASSES if c not in SHELL]
+    fake, recs = [], []
+    for c in chosen:
+        true = classes[vm.l_object[c] - 1]
+        others = [f for f in pool if f != true]
+        fake.append(others[int(rng.integers(len(others)))])
+        recs.append({"view": view, "mask": int(c), "object": int(vm.l_object[c]), "true": true, "as": fake[-1]})
+    return len(elig), chosen, fake, recs
+
+
+def _write_views(d: Path, name: str, b: Built, cfg: SynthConfig, rng: np.random.Generator) -> tuple[dict, list, int]:
+    """Images, id maps, masks + features and LERF frames of every view; returns (levels, outliers, n object masks)."""
+    from relags.encoders import get_encoder
+    from relags.io.language import write_language_features
+
+    enc = get_encoder(cfg.encoder)
+    enc.encode(sorted({*CLASSES, "object", *b.names["part"].values(), *b.names["subpart"].values()}))  # one batch, memoised
+    views = len(b.cams)
+    n_eval = cfg.lerf_frames or min(8, max(2, views // 4))
+    eval_views = {b.cams[j].name for j in np.linspace(1, views - 1, n_eval).astype(int)}
+    part_counts = {i + 1: len(o.parts) for i, o in enumerate(b.room.objects)}
+    levels: dict[str, str] = {}
+    outliers, n_lmasks = [], 0
+    for cam, rgb, ids in _render(b.scene, b.cams, b.labels):
+        gtw.write_png(d / "source" / "images" / f"{cam.name}.png", rgb)
+        gtw.write_npy(d / "gt" / "id_maps" / f"{cam.name}.npy", ids)
+        vm = make_masks(ids, b.names, rng, cfg.defects)
+        n_elig = sum(1 for g in vm.l_object if g > 0 and b.classes[g - 1] not in SHELL)
+        k = int(round(cfg.outlier_share * (n_lmasks + n_elig))) - len(outliers)  # error diffusion: exact share overall
+        n_elig, chosen, fake, recs = _pick_outliers(vm, b.classes, k, rng, cam.name)
+        n_lmasks += n_elig
+        outliers += recs
+        view = features(enc, outlier_texts(vm, chosen, fake), vm.maps, vm.counts, rng, cfg.feature_noise, cam.name)
+        write_language_features(d / "source" / "language_features", view)
+        if cam.name in eval_views:
+            objs, lev = gtw.lerf_frame(ids, b.names, part_counts, cfg.lerf_min_area)
+            levels.update(lev)
+            fdir = d / "gt" / "lerf" / "label" / name
+            info = {"name": f"{cam.name}.png", "width": cam.width, "height": cam.height}
+            gtw.write_json(fdir / f"{cam.name}.json", {"info": info, "objects": objs})
+            shutil.copyfile(d / "source" / "images" / f"{cam.name}.png", fdir / f"{cam.name}.png")
+    return levels, outliers, n_lmasks
+
+
+def _write_gt(d: Path, name: str, seed: int, b: Built, cfg: SynthConfig, levels: dict, outliers: list, n_lmasks: int) -> None:
+    gt = d / "gt"
+    gtw.write_json(gt / "lerf" / "query_levels.json", dict(sorted(levels.items())))
+    gtw.write_json(gt / "outliers.json", {"share": cfg.outlier_share, "object_masks": n_lmasks, "outliers": outliers})
+    lab = b.labels
+    for fname, arr in (("instances", lab.instance), ("parts", lab.part), ("subparts", lab.subpart), ("floaters", lab.floater)):
+        gtw.write_npy(gt / f"{fname}.npy", arr)
+    c8 = _colors8(b.scene)
+    gtw.write_3dssg(gt, name, b.classes, b.rels, b.scene.means, c8, lab.instance)
+    gtw.write_scannet(gt, name, b.classes, b.scene.means, c8, lab.instance)
+    gtw.write_scannetpp(gt, b.classes, b.rels, lab.instance)
+    gtw.write_json(gt / "scene.json", _scene_json(name, cfg, seed, b.room, b.cams, b.geom, lab, len(outliers), n_lmasks))
+
+
+def generate_scene(out: Path, name: str, seed: int, index: int, cfg: SynthConfig) -> Path:
+    """Generate and write one scene folder ``out/name`` (replacing an old one); returns it."""
+    t0 = time.perf_counter()
+    b = build_scene(seed, index, cfg)
+    t_build = time.perf_counter() - t0
     d = Path(out) / name
     if d.exists():
         shutil.rmtree(d)
-    gt = d / "gt"
-    write_gaussians(scene, d / "model" / "point_cloud" / "iteration_30000" / "point_cloud.ply")
-    write_cameras_json(cams, d / "model" / "cameras.json")
-    (d / "source" / "sparse" / "0").mkdir(parents=True, exist_ok=True)
-    surf = np.flatnonzero(labels.floater == 0)
-    pick = surf[np.linspace(0, len(surf) - 1, min(2000, len(surf))).astype(int)]
-    colors8 = np.clip(np.rint(scene.base_colors * 255), 0, 255).astype(np.uint8)
-    write_colmap_text(cams, d / "source" / "sparse" / "0", PointCloud(xyz=scene.means[pick].astype(np.float64), colors=colors8[pick]))
-
-    rng_m = np.random.default_rng([seed, index, 3])
-    enc = get_encoder(cfg.encoder)
-    enc.encode(sorted({*CLASSES, "object", *names["part"].values(), *names["subpart"].values()}))  # one batch, memoised
-    n_eval = cfg.lerf_frames or min(8, max(2, preset.views // 4))
-    eval_views = {cams[j].name for j in np.linspace(1, preset.views - 1, n_eval).astype(int)}
-    part_counts = {i + 1: len(o.parts) for i, o in enumerate(room.objects)}
-    levels: dict[str, str] = {}
-    outliers, n_lmasks, n_out = [], 0, 0
-    fake_pool = [c for c in CLASSES if c not in SHELL]
-    for cam, rgb, ids in _render(scene, cams, labels):
-        gtw.write_png(d / "source" / "images" / f"{cam.name}.png", rgb)
-        gtw.write_npy(gt / "id_maps" / f"{cam.name}.npy", ids)
-        vm = make_masks(ids, names, rng_m, cfg.defects)
-        elig = np.flatnonzero([g > 0 and classes[g - 1] not in SHELL for g in vm.l_object])
-        n_lmasks += len(elig)
-        k = int(round(cfg.outlier_share * n_lmasks)) - n_out  # error diffusion: the share is exact overall
-        chosen = np.sort(rng_m.choice(elig, size=min(max(k, 0), len(elig)), replace=False)) if len(elig) else elig
-        fake = []
-        for c in chosen:
-            true = classes[vm.l_object[c] - 1]
-            pool = [f for f in fake_pool if f != true]
-            fake.append(pool[int(rng_m.integers(len(pool)))])
-            outliers.append({"view": cam.name, "mask": int(c), "object": int(vm.l_object[c]), "true": true, "as": fake[-1]})
-        n_out += len(chosen)
-        texts = outlier_texts(vm, chosen, fake)
-        write_language_features(d / "source" / "language_features", features(enc, texts, vm.maps, vm.counts, rng_m, cfg.feature_noise, cam.name))
-        if cam.name in eval_views:
-            objs, lev = gtw.lerf_frame(ids, names, part_counts, cfg.lerf_min_area)
-            levels.update(lev)
-            fdir = gt / "lerf" / "label" / name
-            gtw.write_json(fdir / f"{cam.name}.json", {"info": {"name": f"{cam.name}.png", "width": cam.width, "height": cam.height},
-                                                       "objects": objs})  # fmt: skip
-            shutil.copyfile(d / "source" / "images" / f"{cam.name}.png", fdir / f"{cam.name}.png")
-    gtw.write_json(gt / "lerf" / "query_levels.json", dict(sorted(levels.items())))
-    gtw.write_json(gt / "outliers.json", {"share": cfg.outlier_share, "object_masks": n_lmasks, "outliers": outliers})
-    for fname, arr in (("instances", labels.instance), ("parts", labels.part), ("subparts", labels.subpart), ("floaters", labels.floater)):
-        gtw.write_npy(gt / f"{fname}.npy", arr)
-    gtw.write_3dssg(gt, name, classes, rels, scene.means, colors8, labels.instance)
-    gtw.write_scannet(gt, name, classes, scene.means, colors8, labels.instance)
-    gtw.write_scannetpp(gt, classes, rels, labels.instance)
-    gtw.write_json(gt / "scene.json", _scene_json(name, cfg, seed, room, cams, geom, labels, n_out, n_lmasks))
-    log.info("synthetic %s: %d Gaussians, %d views, %d objects, %d relations", name, scene.n, len(cams), len(classes), len(rels))
+    _write_model(d, b)
+    t1 = time.perf_counter()
+    levels, outliers, n_lmasks = _write_views(d, name, b, cfg, np.random.default_rng([seed, index, 3]))
+    t_views = time.perf_counter() - t1
+    _write_gt(d, name, seed, b, cfg, levels, outliers, n_lmasks)
+    log.info("synthetic %s: %d Gaussians, %d views, %d objects, %d relations; %.2f s build, %.2f s views, %.2f s total",
+             name, b.scene.n, len(b.cams), len(b.classes), len(b.rels), t_build, t_views, time.perf_counter() - t0)  # fmt: skip
     return d
 
 

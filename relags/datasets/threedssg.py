@@ -44,7 +44,11 @@ def load_inputs(ref: SceneRef) -> SceneInputs:
     root = Path(ref.root)
     folder = safe_join(root, ref.name)
     inst = require_file(folder / "labels.instances.annotated.v2.ply", "3RScan instance labels")
-    gt = {"objects": _global_file(root, "objects.json"), "relationships": _global_file(root, "relationships.json"), "instances": inst}
+    gt = {
+        "objects": _global_file(root, "objects.json"),
+        "relationships": _global_file(root, "relationships.json"),
+        "instances": inst,
+    }
     p = scene_paths(folder)
     return SceneInputs(ref, p["ply"], p["cameras"], p["language"], p["images"], gt)
 
@@ -113,7 +117,8 @@ def load_3dssg_gt(inputs: SceneInputs, n_predicates: int = 27) -> ThreeDSSGGT:
         try:
             s, d, p = int(r[0]), int(r[1]), int(r[2])
         except (IndexError, TypeError, ValueError):
-            raise DatasetError(rp, f"scan {scan}: relationship must be [subject, object, predicate_id, name], got {r!r}") from None
+            msg = f"scan {scan}: relationship must be [subject, object, predicate_id, name], got {r!r}"
+            raise DatasetError(rp, msg) from None
         if not 0 <= p < n_predicates:
             raise DatasetError(rp, f"scan {scan}: predicate id {p} outside 0..{n_predicates - 1}")
         rr.append((s, d, p))

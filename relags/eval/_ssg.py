@@ -8,7 +8,10 @@
   closest vertices of the two objects (exact; AABB gap used first as a lower bound).
 - Pair scores: cosine of the predicted edge's embedding with the 27 predicate embeddings, where
   the predicted edge is the graph edge (same level, src = matched subject cluster, dst = matched
-  object cluster); NaN row when there is none.
+  object cluster); when there is none (the two matched at different levels, or at a level
+  without that edge), the top-level edge between the clusters' top-level ancestors, if these
+  differ (ours: the protocol matches over all levels but the inter-object graph lives at the top
+  level; thin GT objects such as walls often match a fine cluster best). NaN row otherwise.
 - Triplets: candidates = every predicted edge × the 26 predicates; GT triplets = annotated
   non-``none`` (subject, predicate, object), placed on their predicted edge (several GT pairs on
   one edge merge their predicate sets) or on a NaN row when the pair has no predicted edge.
@@ -48,6 +51,22 @@ def _closest_distance(pa: np.ndarray, pb: np.ndarray, tree_b, cap: float) -> flo
     return float(d.min())
 
 
+def _ancestor(parents, level: int, cluster: int) -> int:
+    """The top-level cluster containing ``cluster`` of (1-based) ``level``."""
+    c = int(cluster)
+    for lv in range(level - 1, len(parents)):
+        c = int(parents[lv][c])
+    return c
+
+
+def _edge_row(edge_row: dict, parents, la: int, ca: int, lb: int, cb: int) -> int | None:
+    if la == lb and (la, ca, cb) in edge_row:
+        return edge_row[(la, ca, cb)]
+    top = len(parents) + 1
+    ta, tb = _ancestor(parents, la, ca), _ancestor(parents, lb, cb)
+    return edge_row.get((top, ta, tb)) if ta != tb else None
+
+
 def ssg_scores(gt, outputs, feats, edges: pd.DataFrame, cls_emb, pred_emb, none_distance: float) -> SSGScores:
     """Build the score tables (see the module docstring)."""
     from scipy.spatial import cKDTree
@@ -56,6 +75,7 @@ def ssg_scores(gt, outputs, feats, edges: pd.DataFrame, cls_emb, pred_emb, none_
     from relags.eval.matching import match_gt_to_clusters
     from relags.graph.geometry import fit_obb
 
+    parents = [np.asarray(p, np.int64) for p in outputs.hierarchy.parents]
     objs = gt.objects[gt.objects["class_index"] >= 0]
     pts = {int(o): gt.points[gt.object_ids == o] for o in objs["id"]}
     objs = objs[[len(pts[int(o)]) > 0 for o in objs["id"]]].reset_index(drop=True)
@@ -72,8 +92,11 @@ def ssg_scores(gt, outputs, feats, edges: pd.DataFrame, cls_emb, pred_emb, none_
     if len(edges) and emb.shape[1] != pred_u.shape[1]:
         from relags.errors import InputError
 
-        raise InputError(None, f"edge embeddings have dimension {emb.shape[1]}, the predicate encoder gives {pred_u.shape[1]}")
-    edge_row = {(int(a), int(b), int(c)): r for r, (a, b, c) in enumerate(zip(edges["level"], edges["src"], edges["dst"]))}
+        raise InputError(
+            None, f"edge embeddings have dimension {emb.shape[1]}, the predicate encoder gives {pred_u.shape[1]}"
+        )
+    keys = zip(edges["level"], edges["src"], edges["dst"])
+    edge_row = {(int(a), int(b), int(c)): r for r, (a, b, c) in enumerate(keys)}
     edge_scores = emb @ pred_u.T  # [E, P]
     annotated = {}
     for s, d, p in gt.relationships[["src", "dst", "predicate"]].itertuples(index=False):
@@ -90,8 +113,9 @@ def ssg_scores(gt, outputs, feats, edges: pd.DataFrame, cls_emb, pred_emb, none_
             ia, ib = pos[a], pos[b]
             preds = annotated.get((a, b), {0})
             row = None
-            if m.matched[ia] and m.matched[ib] and m.level[ia] == m.level[ib]:
-                row = edge_row.get((int(m.level[ia]), int(m.cluster[ia]), int(m.cluster[ib])))
+            if m.matched[ia] and m.matched[ib]:
+                la, ca, lb, cb = int(m.level[ia]), int(m.cluster[ia]), int(m.level[ib]), int(m.cluster[ib])
+                row = _edge_row(edge_row, parents, la, ca, lb, cb)
             pair_scores.append(edge_scores[row] if row is not None else np.full(pred_u.shape[0], np.nan))
             pair_gt.append(preds)
             pair_dist.append(_closest_distance(pts[a], pts[b], trees[b], none_distance))

@@ -54,7 +54,7 @@ def _negatives(cfg: RunConfig):
 
 def _check_dim(emb: np.ndarray, table: np.ndarray, what: str) -> None:
     if emb.shape[1] != table.shape[1]:
-        raise InputError(None, f"{what}: stored vectors have dimension {emb.shape[1]}, the encoder gives {table.shape[1]}")
+        raise InputError(None, f"{what}: stored dimension {emb.shape[1]}, the encoder gives {table.shape[1]}")
 
 
 def eval_3dssg(inputs: SceneInputs, outputs, cfg: RunConfig) -> list[dict]:
@@ -76,7 +76,8 @@ def eval_3dssg(inputs: SceneInputs, outputs, cfg: RunConfig) -> list[dict]:
         "3dssg", "predicate_recall",
         predicate_recall(s.pair_scores, s.pair_gt, s.pair_distance, y["predicate_ks"], 0, float(y["none_distance"])),
     )  # fmt: skip
-    rows += _rows("3dssg", "triplet_recall", triplet_recall(s.triplet_scores, s.triplet_gt, y["triplet_percents"], none_index=0))
+    trip = triplet_recall(s.triplet_scores, s.triplet_gt, y["triplet_percents"], none_index=0)
+    rows += _rows("3dssg", "triplet_recall", trip)
     rows.append(_row("3dssg", "matched_fraction", s.matched_fraction))
     return rows
 
@@ -99,7 +100,8 @@ def eval_scannet(inputs: SceneInputs, outputs, cfg: RunConfig) -> list[dict]:
     n = scene.n
     if gt.points is None or gt.points.shape[0] == n:
         if gt.labels.shape[0] != n:
-            raise InputError(inputs.gt.get("gaussian_labels"), f"expected {n} labels (one per Gaussian), got {gt.labels.shape[0]}")
+            where = inputs.gt.get("gaussian_labels")
+            raise InputError(where, f"expected {n} labels (one per Gaussian), got {gt.labels.shape[0]}")
         labels = gt.labels  # 1:1 (Gaussians initialised from the labelled vertices)
     else:
         labels = nearest_labels(scene.means, gt.points, gt.labels)
@@ -139,7 +141,8 @@ def eval_lerf(inputs: SceneInputs, outputs, cfg: RunConfig) -> list[dict]:
             raise InputError(inputs.gt["lerf_labels"], f"label frame {f.name!r} has no camera of that name")
         ious = {}
         for c in f.categories:
-            ind = render_indicator(indicator_scene(outputs.scene, keep, results[c].gaussians), cam, cfg.render.device, cfg.render.near)
+            sub = indicator_scene(outputs.scene, keep, results[c].gaussians)
+            ind = render_indicator(sub, cam, cfg.render.device, cfg.render.near)
             pred = resize_nearest(ind > 0.5, f.height, f.width)
             ious[c] = mask_iou(pred, category_mask(f.objects, c, f.height, f.width))
         per_frame[f.name] = ious
@@ -205,12 +208,16 @@ ALIASES = {
 
 
 def normalise_gt(inputs: SceneInputs) -> SceneInputs:
-    """``inputs`` with the gt keys renamed by :data:`ALIASES` (the canonical name wins when both exist)."""
+    """``inputs`` with the gt keys renamed by :data:`ALIASES`.
+
+    An alias replaces a key of the canonical name: the synthetic set also has an ``instances``
+    key (its per-Gaussian ``instances.npy``), which is not the 3RScan instance mesh.
+    """
     from dataclasses import replace
 
     gt = dict(inputs.gt)
     for alias, key in ALIASES.items():
-        if alias in gt and key not in gt:
+        if alias in gt:
             gt[key] = gt.pop(alias)
     return replace(inputs, gt=gt)
 

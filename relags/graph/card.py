@@ -6,6 +6,30 @@ import json
 from pathlib import Path
 
 
+def pooled(rec: dict, names, k: int) -> float:
+    """Count-weighted R@k over the given predicates (nan when none occurs)."""
+    num = den = 0.0
+    for p in names:
+        if p in rec.get("per_predicate", {}):
+            n = rec["counts"][p]
+            num += n * rec["per_predicate"][p][f"R@{k}"]
+            den += n
+    return num / den if den else float("nan")
+
+
+def _summary(rec: dict) -> list[str]:
+    from relags.graph.vocab import GEOMETRIC_PREDICATES, VIEW_DEPENDENT_PREDICATES
+
+    return [
+        "",
+        f"- Geometric predicates ({', '.join(GEOMETRIC_PREDICATES)}), pooled over their GT pairs: "
+        f"R@3 {pooled(rec, GEOMETRIC_PREDICATES, 3):.3f}, R@5 {pooled(rec, GEOMETRIC_PREDICATES, 5):.3f}.",
+        f"- Viewpoint-dependent predicates ({', '.join(VIEW_DEPENDENT_PREDICATES)}; relative to each scene's "
+        f"reference view, which the network never sees): R@3 {pooled(rec, VIEW_DEPENDENT_PREDICATES, 3):.3f}, "
+        f"R@5 {pooled(rec, VIEW_DEPENDENT_PREDICATES, 5):.3f}.",
+    ]
+
+
 def _table(rec: dict) -> list[str]:
     lines = ["| predicate | GT pairs | R@3 | R@5 |", "|---|---:|---:|---:|"]
     for p, d in sorted(rec.get("per_predicate", {}).items(), key=lambda kv: -rec["counts"].get(kv[0], 0)):
@@ -52,10 +76,11 @@ def render_model_card(meta: dict) -> str:
         "",
         "### Validation split",
         *_table(meta["metrics"]["validation"]),
+        *_summary(meta["metrics"]["validation"]),
     ]
     if "holdout" in meta["metrics"]:
         h = data.get("holdout", {})
-        out += ["", f"### Held-out scenes (`{h.get('root', '?')}`, {h.get('n_scans', '?')} scans, generated with another seed)", *_table(meta["metrics"]["holdout"])]
+        out += ["", f"### Held-out scenes (`{h.get('root', '?')}`, {h.get('n_scans', '?')} scans, generated with another seed)", *_table(meta["metrics"]["holdout"]), *_summary(meta["metrics"]["holdout"])]
     return "\n".join(out) + "\n"
 
 

@@ -248,3 +248,29 @@ def export_onnx(model: RelationGNN, path, example_nodes: int = 7, example_edges:
     prog.save(tmp, external_data=False)
     os.chmod(tmp, 0o644)
     os.replace(tmp, path)
+
+
+def torch_from_onnx(path, network: dict | None = None) -> RelationGNN:
+    """Rebuild the torch module from an exported ONNX file's initializers (names = state_dict keys).
+
+    Args:
+        path: the ``.onnx`` file.
+        network: the ``GNNConfig`` fields (default: ``network`` in the ``.json`` beside it).
+    """
+    import json
+    from pathlib import Path
+
+    import onnx
+    from onnx import numpy_helper
+
+    path = Path(path)
+    if network is None:
+        network = json.loads(path.with_suffix(".json").read_text())["network"]
+    model = RelationGNN(GNNConfig(**network))
+    inits = {i.name: numpy_helper.to_array(i) for i in onnx.load(str(path)).graph.initializer}
+    state = model.state_dict()
+    missing = [k for k in state if k not in inits]
+    if missing:
+        raise KeyError(f"{path}: ONNX initializers lack {missing[:3]}")
+    model.load_state_dict({k: torch.from_numpy(inits[k].copy()).reshape(state[k].shape) for k in state})
+    return model.eval()

@@ -26,6 +26,16 @@ PREDICATES_3DSSG: tuple[str, ...] = (
     "belonging to", "build in", "standing in", "cover", "lying in", "hanging in",
 )
 
+GEOMETRIC_PREDICATES: tuple[str, ...] = (
+    "supported by", "close by", "inside", "bigger than", "smaller than", "higher than", "lower than",
+    "attached to", "standing on", "lying on", "hanging on", "part of",
+)
+"""Predicates decided by the two objects' geometry alone (support, contact, containment, size,
+height, proximity); they do not depend on a viewer."""
+VIEW_DEPENDENT_PREDICATES: tuple[str, ...] = ("left", "right", "front", "behind")
+"""Predicates relative to a reference viewpoint (3DSSG's and the synthetic set's); a network that
+sees only world-frame geometry cannot infer them when the viewpoint varies between scenes."""
+
 _MEMO: dict[tuple[str, str], np.ndarray] = {}
 
 

@@ -14,6 +14,7 @@ from typing import Sequence
 import numpy as np
 
 from relags.config import HierarchyConfig, LiftConfig, RenderConfig
+from relags.errors import InputError
 from relags.hierarchy._features import splat_normals, view_colors
 from relags.hierarchy._views import ViewLabels, trace_views
 from relags.hierarchy.knn import KnnGraph, knn_graph_6d, knn_points
@@ -69,7 +70,8 @@ class Hierarchy:
                 raise ValueError(f"level {li + 1} cluster ids are not contiguous")
         for li in range(n_levels - 1):
             par = self.parents[li]
-            if par.shape != (self.sizes[li].size,) or (par.size and (par.min() < 0 or par.max() >= self.sizes[li + 1].size)):
+            m_up = self.sizes[li + 1].size
+            if par.shape != (self.sizes[li].size,) or (par.size and (par.min() < 0 or par.max() >= m_up)):
                 raise ValueError(f"parents of level {li + 1} have the wrong shape or range")
             if not np.array_equal(par[lab[li][kept]], lab[li + 1][kept]):
                 raise ValueError(f"level {li + 1} does not nest in level {li + 2}")
@@ -130,6 +132,10 @@ def build_hierarchy(
     lift_cfg = lift_cfg or LiftConfig()
     n_in = scene.n
     keep = np.arange(n_in, dtype=np.int64) if keep is None else np.asarray(keep, np.int64)
+    if keep.size == 0:
+        raise InputError(None, f"no Gaussians to cluster: pruning kept 0 of {n_in}")
+    if keep.ndim != 1 or np.any(np.diff(keep) <= 0) or keep[0] < 0 or keep[-1] >= n_in:
+        raise InputError(None, f"keep must be sorted unique indices into the {n_in} input Gaussians")
     sub = scene if keep.size == n_in else scene.subset(keep)
     t: dict[str, float] = {}
 
@@ -156,7 +162,8 @@ def build_hierarchy(
     sp_full = np.full(n_in, -1, np.int32)
     sp_full[keep] = sp
     h = Hierarchy.from_levels(levels, n_in, keep, superpoints=sp_full, view_labels=cache, timings=t)
-    log.info("hierarchy: %s clusters per level, %s", [int(s.size) for s in h.sizes], {k: round(v, 2) for k, v in t.items()})
+    secs = {k: round(v, 2) for k, v in t.items()}
+    log.info("hierarchy: %s clusters per level, %s", [int(s.size) for s in h.sizes], secs)
     return h
 
 

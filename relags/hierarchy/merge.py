@@ -46,6 +46,11 @@ class PrimitiveGraph:
         return int(self.indptr.size - 1)
 
 
+def _indptr(rows: np.ndarray, n: int) -> np.ndarray:
+    """(n + 1,) int64 CSR row pointers of sorted row ids."""
+    return np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=n))]).astype(np.int64)
+
+
 def primitive_graph(gauss_nbr: Int[np.ndarray, "N k"], prim: Int[np.ndarray, "N"], n_prim: int) -> PrimitiveGraph:
     """Adjacency of primitives induced by a Gaussian neighbour graph, with two-hop neighbours.
 
@@ -61,9 +66,7 @@ def primitive_graph(gauss_nbr: Int[np.ndarray, "N k"], prim: Int[np.ndarray, "N"
     a, b = a[ok], b[ok]
     key = np.unique(np.concatenate([a * n_prim + b, b * n_prim + a]))
     s1, t1 = key // n_prim, key % n_prim
-    ptr1 = np.zeros(n_prim + 1, np.int64)
-    np.add.at(ptr1, s1 + 1, 1)
-    ptr1 = np.cumsum(ptr1)
+    ptr1 = _indptr(s1, n_prim)
     ptr2, t2 = _graph.hop2_lists(ptr1, t1)
     s2 = np.repeat(np.arange(n_prim, dtype=np.int64), np.diff(ptr2))
     src = np.concatenate([s1, s2])
@@ -71,9 +74,7 @@ def primitive_graph(gauss_nbr: Int[np.ndarray, "N k"], prim: Int[np.ndarray, "N"
     hop = np.concatenate([np.ones(s1.size, np.int8), np.full(s2.size, 2, np.int8)])
     order = np.lexsort((dst, src))
     src, dst, hop = src[order], dst[order], hop[order]
-    indptr = np.zeros(n_prim + 1, np.int64)
-    np.add.at(indptr, src + 1, 1)
-    indptr = np.cumsum(indptr)
+    indptr = _indptr(src, n_prim)
     lo, hi = np.minimum(src, dst), np.maximum(src, dst)
     pkey, pair = np.unique(lo * n_prim + hi, return_inverse=True)
     return PrimitiveGraph(indptr, dst, hop, pair.astype(np.int64), pkey // n_prim, pkey % n_prim)
@@ -99,9 +100,7 @@ def view_histograms(idx, lab, prim: Int[np.ndarray, "N"], sizes: Int[np.ndarray,
     norm = np.sqrt(np.bincount(rp, weights=cnt * cnt, minlength=n_prim))
     cov = labelled / np.maximum(sizes, 1)
     val = cov[rp] * cnt / norm[rp]
-    a_ptr = np.zeros(n_prim + 1, np.int64)
-    np.add.at(a_ptr, rp + 1, 1)
-    return np.cumsum(a_ptr), rm, val, cov
+    return _indptr(rp, n_prim), rm, val, cov
 
 
 def primitive_adjacency(graph: PrimitiveGraph, prim, sizes, cache: ViewLabels, level: int) -> np.ndarray:

@@ -24,7 +24,7 @@ KIND_2DGS = 1
 
 @nb.njit(cache=True)
 def bin_tiles(order, rect, ntx, nty):
-    """Tile lists in depth order.
+    """Tile lists in depth order (a counting sort of the (tile, Gaussian) pairs by tile).
 
     Args:
         order: (G,) int64 indices of the un-culled Gaussians, sorted by depth (stable).
@@ -33,15 +33,18 @@ def bin_tiles(order, rect, ntx, nty):
     Returns:
         tile_off (ntx·nty + 1,) int64 offsets into tile_list (P,) int32 Gaussian ids;
         gptr (G + 1,) int64 and gpairs (P,) int64: the pair slots of order[j] are
-        gpairs[gptr[j]:gptr[j + 1]].
+        gpairs[gptr[j]:gptr[j + 1]], in increasing tile order.
     """
     n_tiles = ntx * nty
+    G = order.shape[0]
+    tr = np.empty((G, 4), np.int32)  # tile ranges in depth order: one random read per Gaussian
     counts = np.zeros(n_tiles + 1, np.int64)
-    gptr = np.zeros(order.shape[0] + 1, np.int64)
-    for j in range(order.shape[0]):
+    gptr = np.zeros(G + 1, np.int64)
+    for j in range(G):
         g = order[j]
         tx0, tx1 = rect[g, 0] // TILE, rect[g, 1] // TILE
         ty0, ty1 = rect[g, 2] // TILE, rect[g, 3] // TILE
+        tr[j, 0], tr[j, 1], tr[j, 2], tr[j, 3] = tx0, tx1, ty0, ty1
         for ty in range(ty0, ty1 + 1):
             for tx in range(tx0, tx1 + 1):
                 counts[ty * ntx + tx + 1] += 1
@@ -52,12 +55,10 @@ def bin_tiles(order, rect, ntx, nty):
     gpairs = np.empty(n_pairs, np.int64)
     cursor = tile_off[:-1].copy()
     q = 0
-    for j in range(order.shape[0]):
+    for j in range(G):
         g = order[j]
-        tx0, tx1 = rect[g, 0] // TILE, rect[g, 1] // TILE
-        ty0, ty1 = rect[g, 2] // TILE, rect[g, 3] // TILE
-        for ty in range(ty0, ty1 + 1):
-            for tx in range(tx0, tx1 + 1):
+        for ty in range(tr[j, 2], tr[j, 3] + 1):
+            for tx in range(tr[j, 0], tr[j, 1] + 1):
                 t = ty * ntx + tx
                 pos = cursor[t]
                 tile_list[pos] = g

@@ -175,7 +175,7 @@ def rasterize_torch(scene, camera, *, color=True, dominant=False, max_weight=Fal
     H, W, n = int(camera.height), int(camera.width), scene.n
     depth, rect, mean2d, params = project_torch(scene, camera, near, dev)
     valid = torch.nonzero(rect[:, 0] <= rect[:, 1]).squeeze(1)
-    order = valid[torch.sort(depth[valid], stable=True).indices]
+    order = valid[torch.sort(depth[valid].float(), stable=True).indices]  # float32 depth, ties by index
     TS = _cpu.TILE
     ntx, nty = (W + TS - 1) // TS, (H + TS - 1) // TS
     n_tiles = ntx * nty

@@ -11,6 +11,7 @@ import logging
 from dataclasses import dataclass
 from typing import Sequence
 
+import numba
 import numpy as np
 
 from relags.render import _cpu
@@ -73,9 +74,21 @@ def project(scene: GaussianScene, camera: Camera, near: float = 0.2) -> Projecte
         _as_f32(scene.means), _as_f32(scene.scales), _as_f32(scene.quats), viewmat, K,
         int(camera.width), int(camera.height), float(near),
     )  # fmt: skip
+    return Projected(depth, rect, mean2d, params, depth_order(depth, rect))
+
+
+def depth_order(depth: np.ndarray, rect: np.ndarray) -> np.ndarray:
+    """(G,) int64 indices of the un-culled Gaussians by float32 view depth, ties by index.
+
+    Sorting the uint64 keys (depth bits << 32 | index) is exact: the depths of un-culled
+    Gaussians are positive floats, whose IEEE bit patterns order like the values.
+    """
     valid = np.flatnonzero(rect[:, 0] <= rect[:, 1])
-    order = valid[np.argsort(depth[valid], kind="stable")].astype(np.int64)
-    return Projected(depth, rect, mean2d, params, order)
+    if valid.size and (valid[-1] >= 1 << 32 or not depth[valid].min() > 0):  # keys would not order: plain sort
+        return valid[np.argsort(depth[valid], kind="stable")].astype(np.int64)
+    key = (depth[valid].view(np.uint32).astype(np.uint64) << np.uint64(32)) | valid.astype(np.uint64)
+    key.sort()
+    return (key & np.uint64(0xFFFFFFFF)).astype(np.int64)
 
 
 def sh_colors(scene: GaussianScene, camera: Camera, valid: np.ndarray | None = None) -> np.ndarray:
@@ -133,17 +146,22 @@ def rasterize(
 
         return rasterize_torch(scene, camera, color=color, dominant=dominant, max_weight=max_weight,
                                trace=trace, background=background, device=device, near=near)  # fmt: skip
+    return _rasterize_cpu(scene, camera, color, dominant, max_weight, trace, background, near)
+
+
+def _rasterize_cpu(scene, camera, color, dominant, max_weight, trace, background, near) -> RasterResult:
+    """The numba path: project, sort, bin, blend (tile chunks when tracing), reduce per Gaussian."""
     H, W, n = int(camera.height), int(camera.width), scene.n
-    if trace is not None:
+    do_trace = trace is not None
+    if do_trace:
         labels, codes = _check_trace(trace, H, W)
     else:
         labels, codes = np.zeros((0, H, W), np.int32), np.zeros((0, 0), np.float32)
+    S, Dc = labels.shape[0], codes.shape[1]
     pr = project(scene, camera, near)
     ntx, nty = (W + _cpu.TILE - 1) // _cpu.TILE, (H + _cpu.TILE - 1) // _cpu.TILE
     tile_off, tile_list, gptr, gpairs = _cpu.bin_tiles(pr.order, pr.rect, ntx, nty)
     n_pairs = int(tile_off[-1])
-    do_trace = trace is not None
-    S, Dc = labels.shape[0], codes.shape[1]
     valid = np.zeros(n, np.bool_)
     valid[pr.order] = True
     colors = sh_colors(scene, camera, valid) if color else np.zeros((0, 3), np.float32)
@@ -153,19 +171,20 @@ def rasterize(
     out_domw = np.zeros((H, W) if dominant else (0, 0), np.float32)
     pair_max = np.zeros(n_pairs if max_weight else 0, np.float32)
     pair_count = np.zeros(n_pairs if do_trace else 0, np.int32)
-    opac = _as_f32(scene.opacities)
     trace_out = np.zeros((S, n, Dc), np.float32) if do_trace else None
-    chunks = _tile_chunks(tile_off, S * Dc) if do_trace else [(0, ntx * nty)]
     cursor = gptr[:-1].copy()
-    for t0, t1 in chunks:
+    kind = _cpu.KIND_3DGS if scene.kind == "3dgs" else _cpu.KIND_2DGS
+    for t0, t1 in _tile_chunks(tile_off, S * Dc) if do_trace else [(0, ntx * nty)]:
         k0, k1 = int(tile_off[t0]), int(tile_off[t1])
         pair_trace = np.zeros((k1 - k0 if do_trace else 0, S, Dc), np.float64)
-        _cpu.raster_tiles(
-            t0, t1, tile_off, tile_list, ntx, W, H, 0 if scene.kind == "3dgs" else 1, float(near),
-            pr.mean2d, pr.params, opac, pr.rect, colors,
-            color, dominant, max_weight, do_trace, labels, codes,
-            out_color, out_T, out_dom, out_domw, pair_max, pair_count, pair_trace,
-        )  # fmt: skip
+        # dynamic scheduling in chunks of tiles: tiles differ widely in work (sky vs. dense ground)
+        with numba.parallel_chunksize(max(1, (t1 - t0) // (16 * numba.get_num_threads()))):
+            _cpu.raster_tiles(
+                t0, t1, tile_off, tile_list, ntx, W, H, kind, float(near),
+                pr.mean2d, pr.params, _as_f32(scene.opacities), pr.rect, colors,
+                color, dominant, max_weight, do_trace, labels, codes,
+                out_color, out_T, out_dom, out_domw, pair_max, pair_count, pair_trace,
+            )  # fmt: skip
         if do_trace:
             _cpu.reduce_trace_chunk(pr.order, gptr, gpairs, cursor, k0, k1, pair_trace, trace_out)
     if color:

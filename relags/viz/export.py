@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
+from jaxtyping import Float, Int
 
 from relags.io import write_gaussians
 from relags.scene import SH_C0, GaussianScene
@@ -38,7 +39,7 @@ def _rgb(rgb: np.ndarray, n: int) -> np.ndarray:
     return rgb
 
 
-def recolor(scene: GaussianScene, rgb: np.ndarray) -> GaussianScene:
+def recolor(scene: GaussianScene, rgb: Float[np.ndarray, "N 3"]) -> GaussianScene:
     """The scene with view-independent colours ``rgb``.
 
     Args:
@@ -64,7 +65,7 @@ def recolor(scene: GaussianScene, rgb: np.ndarray) -> GaussianScene:
     )
 
 
-def label_rgb(labels: np.ndarray, unlabelled: Sequence[float] = OTHER) -> np.ndarray:
+def label_rgb(labels: Int[np.ndarray, "N"], unlabelled: Sequence[float] = OTHER) -> Float[np.ndarray, "N 3"]:
     """(N,) cluster labels (−1 = none) → (N, 3) float64 palette colours in [0, 1]."""
     bg = tuple(int(round(c * 255)) for c in unlabelled)
     return cluster_colors(np.asarray(labels), background=bg).astype(np.float64) / 255.0

@@ -249,7 +249,8 @@ def gallery_html(title: str, items: Sequence[tuple[str, bytes]]) -> str:
 
     figs = "".join(
         f"<figure class='gallery-item'><img alt='{html.escape(t, quote=True)}' "
-        f"src='data:image/png;base64,{base64.b64encode(data).decode()}'><figcaption>{html.escape(t)}</figcaption></figure>"
+        f"src='data:image/png;base64,{base64.b64encode(data).decode()}'>"
+        f"<figcaption>{html.escape(t)}</figcaption></figure>"
         for t, data in items
     )
     return f"<h3>{html.escape(title)}</h3><div class='gallery'>{figs}</div>"
@@ -262,11 +263,19 @@ GALLERY_CSS = (
 """CSS for :func:`gallery_html` fragments."""
 
 
+def _scene_folders(out: Path, dataset: str, scene: str, info: dict) -> list[Path]:
+    """Where a run keeps a scene's outputs: the default variant first, then the others in order."""
+    folders = [out / dataset / scene]
+    folders += [out / "variants" / v / dataset / scene for v in info.get("variants", {}) if v != "default"]
+    return folders
+
+
 def run_gallery_html(info: dict, max_scenes: int = 2, vocabulary: Sequence[str] | None = None, **kwargs) -> str:
     """The gallery section of a benchmark report, from its ``run.json`` contents.
 
     Scene outputs are looked up at ``<info["out"]>/<info["dataset"]>/<scene>`` (the default
-    variant); the first ``max_scenes`` scenes that have one are shown. A scene whose gallery cannot
+    variant), else ``<out>/variants/<variant>/<dataset>/<scene>`` for the run's other variants;
+    the first ``max_scenes`` scenes that have one are shown. A scene whose gallery cannot
     be drawn (e.g. its input PLY has moved) is skipped with a warning, so the report never fails
     because of it.
 
@@ -287,8 +296,8 @@ def run_gallery_html(info: dict, max_scenes: int = 2, vocabulary: Sequence[str] 
     for scene in info.get("scenes", []):
         if len(parts) >= max_scenes:
             break
-        folder = Path(out) / dataset / scene
-        if not (folder / "gaussians.parquet").is_file():
+        folder = next((f for f in _scene_folders(Path(out), dataset, scene, info) if (f / "gaussians.parquet").is_file()), None)
+        if folder is None:
             continue
         try:
             parts.append(gallery_html(scene, gallery(folder, vocabulary=vocabulary, **kwargs)))

@@ -98,8 +98,9 @@ def draw_graph(
         ctrl = (p + q) / 2 + ARC * np.array([dy, -dx])  # arc3's control point
         t = LABEL_T  # off the middle, so the labels of a→b and b→a do not cover each other
         mid = (1 - t) ** 2 * p + 2 * t * (1 - t) * ctrl + t**2 * q
-        ax.text(mid[0], mid[1], text, ha="center", va="center", fontsize=6, color="0.15", zorder=4,
-                bbox={"boxstyle": "round,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.7}, gid=f"edge-label:{s}->{d}")  # fmt: skip
+        box = {"boxstyle": "round,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.7}
+        ax.text(mid[0], mid[1], text, ha="center", va="center", fontsize=6, color="0.15", zorder=4, bbox=box,
+                gid=f"edge-label:{s}->{d}")  # fmt: skip
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     return fig

@@ -8,11 +8,12 @@ so the picture keeps the scene's geometry.
 from __future__ import annotations
 
 import numpy as np
+from jaxtyping import Float
 
 from relags.scene import Camera
 
 
-def top_down(centers: np.ndarray) -> np.ndarray:
+def top_down(centers: Float[np.ndarray, "M 3"]) -> Float[np.ndarray, "M 2"]:
     """(M, 3) centres → (M, 2) coordinates on their two principal axes (the largest-variance plane).
 
     Axis signs are fixed (largest absolute loading positive), so the layout is deterministic.
@@ -27,7 +28,7 @@ def top_down(centers: np.ndarray) -> np.ndarray:
     return x @ (axes * sign[:, None]).T
 
 
-def projected(centers: np.ndarray, camera: Camera) -> np.ndarray:
+def projected(centers: Float[np.ndarray, "M 3"], camera: Camera) -> Float[np.ndarray, "M 2"]:
     """(M, 3) world centres → (M, 2) plot coordinates (u, −v) in the camera's image.
 
     Centres behind the camera are mirrored in front (z → |z|, at least 1e-6) so that they still get
@@ -41,7 +42,9 @@ def projected(centers: np.ndarray, camera: Camera) -> np.ndarray:
     return np.stack([u, -v], axis=1)
 
 
-def separate(init: np.ndarray, min_dist: float = 0.1, iterations: int = 100) -> np.ndarray:
+def separate(
+    init: Float[np.ndarray, "M 2"], min_dist: float = 0.1, iterations: int = 100, max_nodes: int = 1500
+) -> Float[np.ndarray, "M 2"]:
     """Pull apart nodes closer than ``min_dist`` (a fraction of the layout's extent), moving no other.
 
     Each iteration, every pair closer than ``min_dist`` (in coordinates scaled so that the longer
@@ -53,13 +56,14 @@ def separate(init: np.ndarray, min_dist: float = 0.1, iterations: int = 100) -> 
         init: (M, 2) start positions.
         min_dist: wanted smallest distance between nodes, relative to the extent.
         iterations: most steps.
+        max_nodes: above this many nodes the (M, M) pair arrays get large: the start is returned.
 
     Returns:
         (M, 2) positions in the start's coordinate frame.
     """
     p0 = np.asarray(init, np.float64)
     m = p0.shape[0]
-    if m < 2:
+    if m < 2 or m > max_nodes:
         return p0.copy()
     lo, span = p0.min(axis=0), float(np.ptp(p0, axis=0).max())
     span = span if span > 0 else 1.0

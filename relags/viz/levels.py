@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
+from jaxtyping import Float, Int, UInt8
 from matplotlib.figure import Figure
 
 from relags.scene import Camera, GaussianScene
@@ -34,7 +35,7 @@ class ViewRender:
     name: str = ""
 
 
-def to_uint8(color: np.ndarray) -> np.ndarray:
+def to_uint8(color: Float[np.ndarray, "H W 3"]) -> UInt8[np.ndarray, "H W 3"]:
     """(H, W, 3) float colour in [0, 1] → uint8 (rounded, clipped)."""
     return np.clip(np.round(np.asarray(color, np.float64) * 255.0), 0, 255).astype(np.uint8)
 
@@ -54,7 +55,7 @@ def render_view(
     return ViewRender(to_uint8(r.color), np.asarray(r.dominant_id, np.int32), np.asarray(r.alpha), camera.name)
 
 
-def cluster_map(dominant: np.ndarray, labels: np.ndarray) -> np.ndarray:
+def cluster_map(dominant: Int[np.ndarray, "H W"], labels: Int[np.ndarray, "N"]) -> Int[np.ndarray, "H W"]:
     """Per-pixel cluster ids.
 
     Args:
@@ -72,7 +73,7 @@ def cluster_map(dominant: np.ndarray, labels: np.ndarray) -> np.ndarray:
     return padded[d]
 
 
-def level_images(view: ViewRender, labels: np.ndarray, background=BACKGROUND) -> list[np.ndarray]:
+def level_images(view: ViewRender, labels: Int[np.ndarray, "L N"], background=BACKGROUND) -> list[np.ndarray]:
     """(L, N) labels → L images (H, W, 3) uint8 coloured by the stable cluster palette."""
     labels = np.asarray(labels)
     if labels.ndim != 2:

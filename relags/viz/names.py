@@ -10,7 +10,9 @@ UNSEEN = "?"
 """Name of a cluster whose feature is zero (never seen in any view)."""
 
 
-def best_names(features: np.ndarray, vocab_embeddings: np.ndarray, vocabulary: Sequence[str]) -> tuple[list[str], np.ndarray]:
+def best_names(
+    features: np.ndarray, vocab_embeddings: np.ndarray, vocabulary: Sequence[str]
+) -> tuple[list[str], np.ndarray]:
     """The best class name of every cluster by cosine similarity.
 
     Args:

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from typing import Mapping, Sequence
 
 import numpy as np
+from jaxtyping import Bool, Int
 from matplotlib.figure import Figure
 
 from relags.viz.levels import ViewRender
@@ -38,7 +39,7 @@ class QueryOverlay:
     lines: tuple[str, ...]
 
 
-def gaussian_mask(dominant: np.ndarray, gaussians: np.ndarray) -> np.ndarray:
+def gaussian_mask(dominant: Int[np.ndarray, "H W"], gaussians: Int[np.ndarray, "K"]) -> Bool[np.ndarray, "H W"]:
     """(H, W) bool: pixels whose dominant Gaussian (−1 = none) is one of ``gaussians`` (K,)."""
     d = np.asarray(dominant)
     g = np.asarray(gaussians, np.int64)
@@ -48,7 +49,7 @@ def gaussian_mask(dominant: np.ndarray, gaussians: np.ndarray) -> np.ndarray:
     return sel[d]
 
 
-def cluster_members(labels: np.ndarray, matches) -> np.ndarray:
+def cluster_members(labels: Int[np.ndarray, "L N"], matches) -> Int[np.ndarray, "K"]:
     """(K,) indices of the Gaussians in the matched clusters (``Match.level`` is 1-based) of (L, N) ``labels``."""
     sel = np.zeros(labels.shape[1], bool)
     for m in matches:
@@ -110,7 +111,9 @@ def query_overlay(
 def overlay_figure(ov: QueryOverlay, title: str = "", width_in: float = 4.0, max_lines: int = 8) -> Figure:
     """The overlay image with the query as title and the matched clusters listed underneath."""
     h, w = ov.image.shape[:2]
-    lines = list(ov.lines[:max_lines]) + ([f"... {len(ov.lines) - max_lines} more"] if len(ov.lines) > max_lines else [])
+    lines = list(ov.lines[:max_lines])
+    if len(ov.lines) > max_lines:
+        lines.append(f"... {len(ov.lines) - max_lines} more")
     if not lines:
         lines = ["no match"]
     text_h = 0.18 * len(lines) + 0.2

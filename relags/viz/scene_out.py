@@ -71,7 +71,8 @@ class SceneOutput:
     @functools.cached_property
     def features(self) -> list[np.ndarray]:
         """L arrays (M_l, D) float32 cluster features, level 1 first."""
-        return [np.stack(self.level_frame(lv)["feature"].to_list()).astype(np.float32) for lv in range(1, self.n_levels + 1)]
+        levels = range(1, self.n_levels + 1)
+        return [np.stack(self.level_frame(lv)["feature"].to_list()).astype(np.float32) for lv in levels]
 
     @functools.cached_property
     def sizes(self) -> list[np.ndarray]:

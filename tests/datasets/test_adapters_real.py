@@ -91,7 +91,8 @@ def ssg_tree(root, relationships=None):
         objectId=np.array([1, 1, 2, 0], np.uint16),
         globalId=np.array([3, 3, 4, 0], np.uint16),
     )
-    objs = {"scans": [{"scan": SCAN, "objects": [{"id": "1", "label": "Chair"}, {"id": "2", "label": "table"}, {"id": "3", "label": "not a class"}]}]}
+    labels = [{"id": "1", "label": "Chair"}, {"id": "2", "label": "table"}, {"id": "3", "label": "not a class"}]
+    objs = {"scans": [{"scan": SCAN, "objects": labels}]}
     rels = relationships or {"scans": [{"scan": SCAN, "relationships": [[1, 2, 14, "standing on"], [2, 1, 0, "none"]]}]}
     (root / "3DSSG").mkdir()
     (root / "3DSSG" / "objects.json").write_text(json.dumps(objs))
@@ -166,7 +167,8 @@ def test_lerf_adapter_reads_labelme_frames_and_the_part_queries(tmp_path):
 
 def test_lerf_adapter_names_a_malformed_frame(tmp_path):
     a = get_adapter("lerf")
-    lerf_tree(tmp_path, {"info": {"width": 8, "height": 6}, "objects": [{"category": "egg", "segmentation": [[1, "x"]]}]})
+    bad = {"info": {"width": 8, "height": 6}, "objects": [{"category": "egg", "segmentation": [[1, "x"]]}]}
+    lerf_tree(tmp_path, bad)
     inp = a.load_inputs(SceneRef("lerf", "ramen", tmp_path))
     with pytest.raises(DatasetError, match=r"frame_00006\.json: object 0: segmentation must be"):
         a.load_lerf_frames(inp)

@@ -35,7 +35,7 @@ def test_primitive_samples_lie_on_the_surface_and_extents_match_dense_points(sha
     assert inside.all() and not strictly.any()
     np.testing.assert_allclose(np.linalg.norm(s.normals, axis=1), 1.0, rtol=0, atol=1e-9)
     np.testing.assert_allclose((s.normals * s.tangents).sum(1), 0.0, rtol=0, atol=1e-9)
-    ref = prim_boundary_points(p.to_json(), n=720)
+    ref = prim_boundary_points(p.to_json(), n=720 if shape != "ellipsoid" else 360)
     lo, hi = p.bounds()
     np.testing.assert_allclose(lo, ref.min(0), rtol=0, atol=2e-3)
     np.testing.assert_allclose(hi, ref.max(0), rtol=0, atol=2e-3)
@@ -138,3 +138,12 @@ def test_polygons_reproduce_the_mask_they_outline():
     outer[20:30, 15:25] = True
     inter, union = (filled & outer).sum(), (filled | outer).sum()
     assert inter / union > 0.97
+
+
+def test_every_size_shows_the_same_room_with_its_own_density():
+    from relags.datasets.synthetic import SynthConfig, build_scene
+
+    a, b = build_scene(7, 2, SynthConfig(size="tiny")), build_scene(7, 2, SynthConfig(size="small"))
+    assert a.classes == b.classes and a.rels == b.rels and a.room.size == b.room.size
+    assert 3000 < a.scene.n < 6000 and 25000 < b.scene.n < 40000
+    assert len(a.cams) == 8 and len(b.cams) == 24 and (b.cams[0].width, b.cams[0].height) == (320, 240)

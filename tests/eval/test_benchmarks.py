@@ -155,7 +155,8 @@ def test_scannet_scene_labels_pruned_gaussians_by_nearest_vertex_and_ignores_tra
     e = enc.encode(list(names))
     f = np.stack([e[0], e[1], e[1]])  # cluster 0 wall, 1 floor, 2 floor (wrong for Gaussian 3)
     lab = np.array([0, 1, 1, 2])
-    inputs = SceneInputs(SceneRef("scannet", "s", tmp_path), tmp_path / "x.ply", tmp_path, gt={"labels_ply": tmp_path / "l.ply"})
+    gt = {"labels_ply": tmp_path / "l.ply"}
+    inputs = SceneInputs(SceneRef("scannet", "s", tmp_path), tmp_path / "x.ply", tmp_path, gt=gt)
     m = evaluate_scene("scannet", inputs, outputs(sc, np.stack([lab, lab, lab]), [f, f, f]), RunConfig())
     got = {(r.task, r.metric): r.value for r in m.itertuples()}
     assert got[("scannet_10", "miou")] == 1.0 and got[("scannet_10", "macc")] == 1.0
@@ -194,13 +195,16 @@ def test_lerf_scene_renders_the_query_mask_and_scores_it_against_the_polygons(tm
     (tmp_path / "levels.json").write_text(json.dumps({"duck": "object", "mug": "part"}))
     gt = {"lerf_labels": lab_dir, "lerf_query_levels": tmp_path / "levels.json"}
     inputs = SceneInputs(SceneRef("synthetic", "s", tmp_path), tmp_path / "x.ply", tmp_path, gt=gt)
-    m = evaluate_scene("synthetic", inputs, outputs(sc, np.stack([lab, lab, lab]), [f, f, f], cameras=[cam]), RunConfig())
+    labels = np.stack([lab, lab, lab])
+    m = evaluate_scene("synthetic", inputs, outputs(sc, labels, [f, f, f], cameras=[cam]), RunConfig())
     got = {r.task: r.value for r in m.itertuples()}
     # the splats reach ~1.5 px past the outermost centres: 11x11 GT px inside a 14x14 render -> IoU 121/196
-    assert got["lerf_object"] == pytest.approx(121 / 196, abs=0.03) and got["lerf_part"] == pytest.approx(121 / 196, abs=0.03)
+    assert got["lerf_object"] == pytest.approx(121 / 196, abs=0.03)
+    assert got["lerf_part"] == pytest.approx(121 / 196, abs=0.03)
     assert got["lerf"] == pytest.approx((got["lerf_object"] + got["lerf_part"]) / 2)
     # swapping the answers (duck query -> mug Gaussians) must score ~0
-    m = evaluate_scene("synthetic", inputs, outputs(sc, np.stack([lab, lab, lab]), [f[::-1], f[::-1], f[::-1]], cameras=[cam]), RunConfig())
+    swapped = outputs(sc, labels, [f[::-1], f[::-1], f[::-1]], cameras=[cam])
+    m = evaluate_scene("synthetic", inputs, swapped, RunConfig())
     assert m.set_index("task").loc["lerf", "value"] < 0.05
 
 
@@ -226,7 +230,8 @@ def test_scannetpp_scene_returns_the_subject_with_the_relation_and_scores_vertex
     (tmp_path / "q.csv").write_text("query_id,scene,subject,predicate,object\nq1,s,mug,standing on,table\n")
     gt = {"queries": tmp_path / "q.csv", "query_labels": tmp_path / "labels", "mesh": tmp_path / "mesh.ply"}
     inputs = SceneInputs(SceneRef("scannetpp", "s", tmp_path), tmp_path / "x.ply", tmp_path, gt=gt)
-    m = evaluate_scene("scannetpp", inputs, outputs(gscene(means), np.stack([lab, lab, lab]), [f, f, f], edges), RunConfig())
+    out = outputs(gscene(means), np.stack([lab, lab, lab]), [f, f, f], edges)
+    m = evaluate_scene("scannetpp", inputs, out, RunConfig())
     got = {r.metric: r.value for r in m.itertuples()}
     assert got["miou"] == 1.0 and got["n_queries"] == 1
 
@@ -242,9 +247,10 @@ def test_scannetpp_with_the_synthetic_keys_reads_a_label_matrix_over_gaussians(t
     gl = np.stack([(lab == 1) * 1 + (lab == 2) * 2, (lab == 0) * 1 + (lab == 3) * 2]).astype(np.uint8)
     np.save(tmp_path / "ql.npy", gl)
     (tmp_path / "q.csv").write_text("id,subject,predicate,object\n0,mug,standing on,table\n1,mug,standing on,shelf\n")
-    inputs = SceneInputs(SceneRef("synthetic", "s", tmp_path), tmp_path / "x.ply", tmp_path,
-                         gt={"scannetpp_queries": tmp_path / "q.csv", "scannetpp_labels": tmp_path / "ql.npy"})  # fmt: skip
-    m = evaluate_scene("synthetic", inputs, outputs(gscene(means), np.stack([lab, lab, lab]), [f, f, f], edges), RunConfig())
+    gt = {"scannetpp_queries": tmp_path / "q.csv", "scannetpp_labels": tmp_path / "ql.npy"}
+    inputs = SceneInputs(SceneRef("synthetic", "s", tmp_path), tmp_path / "x.ply", tmp_path, gt=gt)
+    out = outputs(gscene(means), np.stack([lab, lab, lab]), [f, f, f], edges)
+    m = evaluate_scene("synthetic", inputs, out, RunConfig())
     got = {r.metric: r.value for r in m.itertuples()}
     assert got["miou"] == 1.0 and got["n_queries"] == 2
 
@@ -253,3 +259,32 @@ def test_a_scene_without_ground_truth_gives_an_empty_frame(tmp_path):
     inputs = SceneInputs(SceneRef("synthetic", "s", tmp_path), tmp_path / "x.ply", tmp_path)
     m = evaluate_scene("synthetic", inputs, None, RunConfig())
     assert list(m.columns) == ["task", "metric", "k", "value"] and len(m) == 0
+
+
+def test_3dssg_pairs_matched_below_the_top_level_use_the_edge_between_their_top_level_ancestors(tmp_path, enc):
+    from relags.datasets.vocab import classes160, predicates
+
+    chair, top = grid([0, 0, 0], [0.5, 0.5, 0.5]), grid([2, 0, 0.7], [3, 1, 0.8])
+    legs = grid([2, 0, 0], [2.1, 0.1, 0.6])
+    pts = np.vstack([chair, top, legs])
+    # the GT "table" is only its top: it matches the level-1 cluster 1 best, whose object is cluster 1
+    oid = np.r_[np.full(len(chair), 1), np.full(len(top), 2), np.zeros(len(legs), int)]
+    write_points_ply(tmp_path / "inst.ply", PointCloud(pts, None, {"objectId": oid.astype(np.uint16)}))
+    objs = {"scans": [{"scan": "s", "objects": [{"id": "1", "label": "chair"}, {"id": "2", "label": "table"}]}]}
+    rels = {"scans": [{"scan": "s", "relationships": [[1, 2, predicates().index("left"), "left"]]}]}
+    (tmp_path / "o.json").write_text(json.dumps(objs))
+    (tmp_path / "r.json").write_text(json.dumps(rels))
+    gt = {"objects": tmp_path / "o.json", "relationships": tmp_path / "r.json", "instances": tmp_path / "inst.ply"}
+    inputs = SceneInputs(SceneRef("3dssg", "s", tmp_path), tmp_path / "x.ply", tmp_path, gt=gt)
+    cls = enc.encode(list(classes160()))
+    pred = enc.encode(list(predicates()))
+    l3 = np.r_[np.zeros(len(chair), int), np.ones(len(top) + len(legs), int)]
+    l1 = np.r_[np.zeros(len(chair), int), np.ones(len(top), int), np.full(len(legs), 2)]
+    fc, ft = cls[classes160().index("chair")], cls[classes160().index("table")]
+    f1, f3 = np.stack([fc, ft, ft]), np.stack([fc, ft])
+    edges = pd.DataFrame({"level": [3], "src": [0], "dst": [1], "embedding": [pred[predicates().index("left")]]})
+    out = outputs(gscene(pts), np.stack([l1, l3, l3]), [f1, f3, f3], edges)
+    m = evaluate_scene("3dssg", inputs, out, RunConfig())
+    got = {(r.metric, r.k): r.value for r in m.itertuples()}
+    assert got[("predicate_recall", 3.0)] == 1.0  # chair->table via the top-level edge; table->chair: far none
+    assert got[("triplet_recall", 5.0)] == 1.0

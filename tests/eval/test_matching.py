@@ -36,7 +36,7 @@ def test_matching_with_the_oriented_box_iou_finds_the_planted_cluster():
     a = rng.uniform([0, 0, 0], [1, 2, 1], size=(400, 3))
     b = rng.uniform([3, 0, 0], [4, 1, 1], size=(400, 3))
     gt = [fit_obb(a, sor_neighbors=0), fit_obb(b, sor_neighbors=0)]
-    clusters = [fit_obb(b[:350], sor_neighbors=0), fit_obb(np.vstack([a, b]), sor_neighbors=0), fit_obb(a, sor_neighbors=0)]
+    clusters = [fit_obb(p, sor_neighbors=0) for p in (b[:350], np.vstack([a, b]), a)]
     m = match_gt_to_clusters(gt, clusters, [1, 2, 1], [7, 0, 2])
     assert m.cluster.tolist() == [2, 7] and m.level.tolist() == [1, 1]
     assert m.iou[0] > 0.99

@@ -37,7 +37,8 @@ def test_semantic_miou_matches_the_loop_reference(seed):
     pred = rng.integers(0, 8, size=200)
     gt = rng.integers(0, 8, size=200)
     classes = [1, 2, 3, 5, 7]
-    np.testing.assert_allclose(semantic_miou(pred, gt, classes), semantic_miou_ref(pred, gt, classes), rtol=0, atol=1e-12)
+    got, ref = semantic_miou(pred, gt, classes), semantic_miou_ref(pred, gt, classes)
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12)
 
 
 def test_nearest_labels_matches_brute_force():

@@ -34,6 +34,24 @@ def minilm():
     return get_encoder("minilm")
 
 
+@pytest.fixture(scope="session")
+def cli_model(fixture_scans, tmp_path_factory, minilm):
+    """A model trained for 2 epochs by ``relags train-gnn`` on the planted scans (one ONNX export
+    for the whole session): (onnx path, printed output)."""
+    import contextlib
+    import io
+
+    from flows.cli import main
+
+    out = tmp_path_factory.mktemp("cli") / "model.onnx"
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        rc = main(["train-gnn", "--dataset", "fixture", "--root", str(fixture_scans[0]), "--out", str(out), "--epochs", "2",
+                   "--seed", "3", "--holdout-root", str(fixture_scans[1]), "--card", str(out.with_name("MODEL_CARD.md")), "--threads", "1"])
+    assert rc == 0
+    return out, buf.getvalue()
+
+
 class HashEncoder:
     """A deterministic toy text encoder (hash-seeded random unit vectors); counts encode calls."""
 

@@ -1,11 +1,9 @@
-import json
-
 import numpy as np
 import pytest
 import torch
 
 from reference.graph_model import edge_attention_loop
-from relags.graph.model import GNNConfig, RelationGNN, edge_attention, export_onnx, scatter_softmax
+from relags.graph.model import GNNConfig, RelationGNN, edge_attention, scatter_softmax
 from relags.graph.predict import GraphModel, ModelError
 
 
@@ -54,21 +52,19 @@ def test_output_embeddings_are_unit_length_and_have_the_predicate_dimension():
 
 
 @pytest.fixture(scope="module")
-def exported(tmp_path_factory):
-    torch.manual_seed(3)
-    model = RelationGNN(GNNConfig(node_dim=24, rel_dim=12)).eval()
-    model.set_normalisation(np.full(19, 0.5), np.full(19, 2.0), np.full(19, -0.2), np.full(19, 1.5))
-    path = tmp_path_factory.mktemp("onnx") / "m.onnx"
-    export_onnx(model, path)
-    path.with_suffix(".json").write_text(json.dumps({"node_feature_dim": 24, "rel_dim": 12, "predicate_encoder": "hash16", "predicates": ["a", "b"]}))
-    return model, path
+def exported(cli_model):
+    """The CLI-trained ONNX model and the torch module rebuilt from its weights."""
+    from relags.graph.model import torch_from_onnx
+
+    path = cli_model[0]
+    return torch_from_onnx(path), path
 
 
 @pytest.mark.parametrize("m,e", [(2, 2), (5, 40), (60, 700), (1, 1), (3, 1), (17, 5)])
 def test_onnxruntime_and_torch_agree_on_random_graphs_of_varying_sizes(exported, m, e):
     model, path = exported
     gm = GraphModel.load(path)
-    g = random_graph(m, e, 24, seed=m * 1000 + e)
+    g = random_graph(m, e, 384, seed=m * 1000 + e)
     with torch.no_grad():
         want = model(*map(torch.from_numpy, g)).numpy()
     np.testing.assert_allclose(gm.predict(*g), want, atol=1e-5, rtol=0)
@@ -76,18 +72,18 @@ def test_onnxruntime_and_torch_agree_on_random_graphs_of_varying_sizes(exported,
 
 def test_predict_with_no_edges_returns_an_empty_array(exported):
     gm = GraphModel.load(exported[1])
-    nf, ng, _, _ = random_graph(4, 1, 24, 0)
-    assert gm.predict(nf, ng, np.zeros((2, 0), np.int64), np.zeros((0, 19), np.float32)).shape == (0, 12)
+    nf, ng, _, _ = random_graph(4, 1, 384, 0)
+    assert gm.predict(nf, ng, np.zeros((2, 0), np.int64), np.zeros((0, 19), np.float32)).shape == (0, 384)
 
 
 def test_a_feature_dimension_or_encoder_mismatch_is_a_clear_error_pointing_to_train_gnn(exported):
     gm = GraphModel.load(exported[1])
     nf, ng, e, eg = random_graph(4, 6, 32, 0)
-    with pytest.raises(ModelError, match="24-d node features but got 32-d.*relags train-gnn"):
+    with pytest.raises(ModelError, match="384-d node features but got 32-d.*relags train-gnn"):
         gm.predict(nf, ng, e, eg)
-    with pytest.raises(ModelError, match="predicate encoder 'hash16', not 'minilm'.*relags train-gnn"):
-        gm.check(24, "minilm")
-    gm.check(24, "hash16")
+    with pytest.raises(ModelError, match="predicate encoder 'minilm', not 'jina'.*relags train-gnn"):
+        gm.check(384, "jina")
+    gm.check(384, "minilm")
 
 
 def test_loading_a_missing_model_names_the_file_and_says_how_to_train_one(tmp_path):

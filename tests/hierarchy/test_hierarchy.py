@@ -11,7 +11,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _scenes import boxes_scene, planted_views, ring_cameras, unit  # noqa: E402
 
 from relags.config import HierarchyConfig, PruneConfig  # noqa: E402
-from relags.errors import FeatureError  # noqa: E402
+from relags.errors import FeatureError, InputError  # noqa: E402
 from relags.hierarchy import Hierarchy, build_hierarchy  # noqa: E402
 from relags.prune import prune_gaussians  # noqa: E402
 from relags.scene import ViewLanguage  # noqa: E402
@@ -141,3 +141,11 @@ def test_touching_boxes_under_one_large_mask_merge_at_the_top_level_only(touchin
     assert big2.size == 2, "level 2 (one mask per box) keeps the boxes apart"
     big3 = np.flatnonzero(h.sizes[2] >= 100)
     assert big3.size == 1 and h.sizes[2][big3[0]] > 0.95 * keep.size, "level 3 (one mask) joins them"
+
+
+def test_an_empty_or_unsorted_keep_is_an_input_error(planted):
+    scene, _, _, cams, views, _, _ = planted
+    with pytest.raises(InputError, match="kept 0"):
+        build_hierarchy(scene, cams, views, keep=np.zeros(0, np.int64))
+    with pytest.raises(InputError, match="sorted unique"):
+        build_hierarchy(scene, cams, views, keep=np.array([3, 1]))

@@ -14,7 +14,9 @@ def cos(a, b):
     return float(np.dot(a, b)) / (na * nb)
 
 
-def tree_search_ref(text, features, labels, parents, sizes, top_roots=10, min_root_size=50, keep_roots=5, min_frac=0.01):
+def tree_search_ref(
+    text, features, labels, parents, sizes, top_roots=10, min_root_size=50, keep_roots=5, min_frac=0.01
+):
     L = len(features)
     score = [[cos(f, text) for f in feats] for feats in features]
 

@@ -127,7 +127,8 @@ def rasterize_reference(scene, camera, labels=None, codes=None, background=(0.0,
         s = project_one(scene, i, viewmat, K, W, H, near)
         if s is not None:
             setups[i] = s
-    ordered = sorted(setups, key=lambda i: (setups[i]["depth"], i))
+    # the documented order: float32 view depth, ties by index
+    ordered = sorted(setups, key=lambda i: (np.float32(setups[i]["depth"]), i))
     colors = {}
     for i in ordered:
         d = np.asarray(scene.means[i], float) - campos

@@ -34,17 +34,22 @@ def quat_to_matrix(q) -> np.ndarray:
 def prim_boundary_points(p: dict, n: int = 64) -> np.ndarray:
     """Dense points on the boundary of a primitive as stored in gt/scene.json (independent of the generator).
 
-    Boxes: their 8 corners; cylinders/frustums: ``n`` points on each rim circle; ellipsoids: an
+    Boxes: a grid on every face; cylinders/frustums: ``n`` points on each rim circle; ellipsoids: an
     (n × n/2) latitude/longitude grid. Extremes along any axis are attained within 1 mm for the
     sizes used here.
     """
     c, R, s = np.asarray(p["center"]), np.asarray(p["R"]), p["size"]
     pts = []
-    if p["shape"] == "box":
-        for sx in (-1, 1):
-            for sy in (-1, 1):
-                for sz in (-1, 1):
-                    pts.append([sx * s[0], sy * s[1], sz * s[2]])
+    if p["shape"] == "box":  # a 21 × 21 grid on each face (corners and edges included)
+        t = [-1 + 2 * i / 20 for i in range(21)]
+        for ax in range(3):
+            u, v = [k for k in range(3) if k != ax]
+            for sgn in (-1, 1):
+                for a in t:
+                    for b in t:
+                        q = [0.0, 0.0, 0.0]
+                        q[ax], q[u], q[v] = sgn * s[ax], a * s[u], b * s[v]
+                        pts.append(q)
     elif p["shape"] in ("cylinder", "frustum"):
         r0, r1, h = (s[0], s[0], s[1]) if p["shape"] == "cylinder" else s
         for i in range(n):

@@ -90,7 +90,9 @@ class FakeEncoder:
         return _unit(np.random.default_rng(seed).normal(size=self.dim))
 
     def encode(self, texts):
-        return np.stack([self._vec(t) for t in texts]).astype(np.float32) if texts else np.zeros((0, self.dim), np.float32)
+        if not texts:
+            return np.zeros((0, self.dim), np.float32)
+        return np.stack([self._vec(t) for t in texts]).astype(np.float32)
 
 
 class FakePredicateEncoder(FakeEncoder):

@@ -25,7 +25,8 @@ from relags.viz.export import (  # noqa: E402
 def _degree3(scene: GaussianScene) -> GaussianScene:
     rng = np.random.default_rng(2)
     sh = np.concatenate([scene.sh, rng.normal(0, 0.3, (scene.n, 15, 3)).astype(np.float32)], axis=1)
-    return GaussianScene(scene.means, scene.scales, scene.quats, scene.opacities, sh, normals=np.tile([0, 0, 1.0], (scene.n, 1)).astype(np.float32))
+    normals = np.tile([0, 0, 1.0], (scene.n, 1)).astype(np.float32)
+    return GaussianScene(scene.means, scene.scales, scene.quats, scene.opacities, sh, normals=normals)
 
 
 def test_level_plys_round_trip_with_the_palette_colours(tmp_path):

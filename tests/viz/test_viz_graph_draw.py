@@ -2,7 +2,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pytest
 from matplotlib.patches import Circle, FancyArrowPatch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -97,3 +96,4 @@ def test_separate_moves_only_overlapping_nodes_and_spaces_them():
     assert np.linalg.norm(out[3] - out[4]) >= 0.1 * 0.999
     spaced = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
     np.testing.assert_array_equal(separate(spaced, 0.1), spaced)
+    np.testing.assert_array_equal(separate(init, 0.1, max_nodes=4), init)  # too many nodes: left as they are

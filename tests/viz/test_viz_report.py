@@ -46,8 +46,8 @@ def run_dir(tmp_path, monkeypatch):
         write_scene_output(tmp_path / scene, out / "synthetic" / scene)
     run = out / "runs" / "r1"
     run.mkdir(parents=True)
-    metrics = pd.DataFrame([("synthetic", s, "lerf_object", "accuracy", np.nan, 0.5, "default", "h") for s in ("kitchen", "office")],
-                           columns=[c.name for c in A.SCHEMAS["metrics"]])  # fmt: skip
+    rows = [("synthetic", s, "lerf_object", "accuracy", np.nan, 0.5, "default", "h") for s in ("kitchen", "office")]
+    metrics = pd.DataFrame(rows, columns=[c.name for c in A.SCHEMAS["metrics"]])
     A.write_artifact(run, "metrics", metrics)
     (run / "run.json").write_text(json.dumps({"run_id": "r1", "dataset": "synthetic", "out": str(out),
                                               "scenes": ["absent", "kitchen", "office"]}))  # fmt: skip
@@ -72,6 +72,23 @@ def test_report_html_contains_every_gallery_image(run_dir):
     for (_, got), (_, exp) in zip(gallery_imgs, [i for s in ("kitchen", "office") for i in want[s]]):
         assert got == exp  # the very PNG bytes gallery() makes
         Image.open(io.BytesIO(got)).verify()
+
+
+def test_a_scene_run_only_as_a_variant_shows_that_variants_outputs(tmp_path, monkeypatch):
+    import relags.encoders
+
+    monkeypatch.setattr(relags.encoders, "get_encoder", lambda name="minilm": FakeEncoder())
+    out = tmp_path / "out"
+    write_scene_output(tmp_path / "s", out / "variants" / "mwp_off" / "synthetic" / "s")
+    info = {"out": str(out), "dataset": "synthetic", "scenes": ["s"], "variants": {"mwp_off": []}}
+    p = _Figures()
+    p.feed(run_gallery_html(info, vocabulary=["box"]))
+    assert p.h3 == ["s"]
+    # every cluster is named "box": one example query (the part query needs a second name)
+    assert [alt for alt, _ in p.imgs] == [
+        "level 1: 12 clusters in view v0", "level 2: 6 clusters in view v0", "level 3: 3 clusters in view v0",
+        "query 'box' (tree)", "scene graph: objects", "scene graph: parts of object #0",
+    ]  # fmt: skip
 
 
 def test_run_gallery_is_empty_without_scene_outputs(tmp_path):

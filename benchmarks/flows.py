@@ -1,0 +1,102 @@
+"""Orchestration benchmark: the synthetic set on 1 and 2 Dask workers, and the flow overhead.
+
+    .venv/bin/python benchmarks/flows.py [--scenes 4] [--size tiny] [--workdir /tmp/relags-bench-flows]
+
+Measures, on the same machine in the same run:
+
+- wall time of the benchmark flow with 1 worker and with 2 workers (fresh output folders, so
+  every stage runs; numba caches are warmed first so no run pays compilation);
+- the speed-up 1 worker / 2 workers (target ≥ 1.8× on 2 cores);
+- the orchestration overhead of the 1-worker run: flow wall time minus the sum of the stage times
+  (target < 5 % of the run or < 2 s per scene), and for 2 workers wall − Σ stages / 2.
+
+Cluster start and the Prefect API server start are timed separately (they are paid once per run).
+Numbers on a shared or loaded machine are noisy; the script prints the load average beside them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import time
+from pathlib import Path
+
+
+def _run(root: Path, out: Path, workers: int, scenes: int) -> dict:
+    from flows.benchmark import build_plan, run_benchmark_flow
+    from flows.runner import dask_cluster, task_runner
+
+    shutil.rmtree(out, ignore_errors=True)
+    plan = build_plan("synthetic", root, out, run_id=f"w{workers}")
+    t0 = time.perf_counter()
+    with dask_cluster(workers=workers) as info:
+        t_cluster = time.perf_counter() - t0
+        s = run_benchmark_flow(plan, task_runner(info))
+    ran = [r for r in s.records if r.action == "ran"]
+    stage_sum = sum(r.seconds for r in ran)
+    return {
+        "workers": workers,
+        "cluster_start_s": t_cluster,
+        "wall_s": s.wall_s,
+        "stage_sum_s": stage_sum,
+        "overhead_s": s.wall_s - stage_sum / workers,
+        "overhead_per_scene_s": (s.wall_s - stage_sum / workers) / scenes,
+        "failed": s.n_failed,
+        "stages_ran": len(ran),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenes", type=int, default=4)
+    ap.add_argument("--size", default="tiny")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--workdir", type=Path, default=Path("/tmp/relags-bench-flows"))
+    args = ap.parse_args()
+
+    from flows.runner import ensure_api_server, prefect_environment
+
+    prefect_environment(args.workdir / "prefect_home")
+    root = args.workdir / f"data-{args.size}-{args.scenes}-{args.seed}"
+    if not (root / "manifest.yaml").is_file():
+        from relags.datasets.synthetic import generate_dataset
+
+        generate_dataset(root, n_scenes=args.scenes, size=args.size, seed=args.seed)
+    t0 = time.perf_counter()
+    ensure_api_server()
+    t_api = time.perf_counter() - t0
+
+    # warm the numba caches (cache=True: every worker process then loads instead of compiling)
+    from flows.benchmark import build_plan, run_in_process
+
+    warm = args.workdir / "warm"
+    shutil.rmtree(warm, ignore_errors=True)
+    scenes = [r.name for r in __import__("relags.datasets.synthetic", fromlist=["x"]).list_scenes(root)]
+    run_in_process(build_plan("synthetic", root, warm, scenes[:1]))
+
+    one = _run(root, args.workdir / "out-1", 1, len(scenes))
+    two = _run(root, args.workdir / "out-2", 2, len(scenes))
+    speedup = one["wall_s"] / two["wall_s"]
+    frac = one["overhead_s"] / one["wall_s"]
+    result = {
+        "scenes": len(scenes),
+        "size": args.size,
+        "cores": len(os.sched_getaffinity(0)),
+        "loadavg_1min": os.getloadavg()[0],
+        "prefect_api_start_s": t_api,
+        "one_worker": one,
+        "two_workers": two,
+        "speedup_2_over_1": speedup,
+        "overhead_fraction_1_worker": frac,
+        "targets": {
+            "speedup>=1.8": speedup >= 1.8,
+            "overhead<5%_or_<2s_per_scene": frac < 0.05 or one["overhead_per_scene_s"] < 2.0,
+        },
+    }
+    print(json.dumps(result, indent=2))
+
+
+if __name__ == "__main__":
+    main()
