@@ -113,6 +113,13 @@ def bench_scene(scene_dir: Path, n_views: int | None) -> dict:
     bare = (time.perf_counter() - t) / k
     traced = next(r["seconds"] for r in st.rows if r["step"] == "trace_pass") / n_views
     total = sum(r["seconds"] for r in st.rows if r["step"] != "load")
+    quality = {}
+    if (scene_dir / "gt" / "instances.npy").exists():
+        from relags.hierarchy._quality import best_match_iou
+
+        for name in ("instances", "parts"):
+            gt = np.load(scene_dir / "gt" / f"{name}.npy")
+            quality[name] = [round(float(best_match_iou(gt, h.labels[li]).mean()), 3) for li in range(h.n_levels)]
     return {
         "scene": str(scene_dir),
         "n_gaussians": scene.n,
@@ -128,6 +135,7 @@ def bench_scene(scene_dir: Path, n_views: int | None) -> dict:
         "traced_pass_s_per_view": round(traced, 4),
         "traced_over_bare": round(traced / bare, 2),
         "six_bare_passes_over_one_traced": round(6 * bare / traced, 2),
+        "mean_best_match_iou_per_level": quality,
     }
 
 

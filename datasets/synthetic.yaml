@@ -40,7 +40,7 @@ gt:
   parts: gt/parts.npy                    # (N,) int32 part id (scene.json), -1 floaters
   subparts: gt/subparts.npy              # (N,) int32 subpart id, -1 floaters
   floaters: gt/floaters.npy              # (N,) uint8 0 surface, 1 free-space, 2 hidden
-  id_maps: gt/id_maps                    # <view>.npy (3, H, W) int32 object / part / subpart ids
+  id_maps: gt/id_maps                    # <view>.npy (3, H, W) int16 object / part / subpart ids
   outliers: gt/outliers.json
   3dssg_objects: gt/3dssg/objects.json
   3dssg_relationships: gt/3dssg/relationships.json

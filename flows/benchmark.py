@@ -333,6 +333,8 @@ def _benchmark_body(plan: BenchmarkPlan, force: bool, progress, export: bool = F
             progress(plan.specs[owner[id(fut)]], None, None, 1)
     records, failures = [], list(plan.failures)
     for i, futures in chains.items():
+        for f in futures:  # as_completed may yield before the final state has been reported
+            f.wait()
         fail = _failure_of(plan.specs[i], futures)
         if fail:
             failures.append(fail)
@@ -345,10 +347,15 @@ _PROGRESS: dict[str, object] = {}
 Prefect ships the flow object and its parameters to the workers, and a callback holds locks)."""
 
 
+def _progress_of(run_id: str):
+    # a function, not the dict: Prefect pickles the flow function by value, with the globals it names
+    return _PROGRESS.get(run_id)
+
+
 @flow(name="relags-benchmark", log_prints=False, validate_parameters=False)
 def benchmark_flow(plan: BenchmarkPlan, force: bool = False, export: bool = False):
     """Fan the plan's (scene, variant) chains out on the task runner; returns (records, failures)."""
-    return _benchmark_body(plan, force, _PROGRESS.get(plan.run_id), export)
+    return _benchmark_body(plan, force, _progress_of(plan.run_id), export)
 
 
 def run_benchmark_flow(

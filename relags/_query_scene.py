@@ -77,7 +77,7 @@ def render_png(art, result: QueryResult, view: str, path: Path, cfg: RunConfig) 
         raise InputError(art.input_path("cameras"), f"no view {view!r} (names or 0..{len(cams) - 1})")
     sc = read_gaussians(art.input_path("ply"))
     sub = indicator_scene(sc, art.labels[0] >= 0, result.gaussians)
-    ind = render_indicator(sub, cam, cfg.render.device, cfg.render.near)
+    ind = render_indicator(sub, cam, cfg.render.device, cfg.render.near)[..., 0]
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     Image.fromarray(((ind > 0.5) * 255).astype(np.uint8)).save(path)

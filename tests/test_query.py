@@ -250,3 +250,11 @@ def test_features_that_do_not_match_the_hierarchy_are_rejected():
         tree_search(AX["mug"], [np.zeros((3, 6)), np.zeros((3, 6)), np.zeros((2, 6))], h)
     with pytest.raises(ValueError, match=r"query embedding \(6,\)"):
         tree_search(np.ones(5, np.float32), [np.zeros((4, 6)), np.zeros((3, 6)), np.zeros((2, 6))], h)
+
+
+def test_largest_drop_cut_keeps_all_equal_scores_and_cuts_at_the_first_of_equal_drops():
+    from relags._query_search import largest_drop_cut
+
+    assert largest_drop_cut(np.array([0.7, 0.7])) == 2
+    assert largest_drop_cut(np.array([0.9, 0.6, 0.3])) == 1
+    assert largest_drop_cut(np.array([0.5])) == 1 and largest_drop_cut(np.zeros(0)) == 0

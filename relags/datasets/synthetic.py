@@ -16,7 +16,7 @@
                                                        2 = ceiling, 3..6 = walls, then objects); −1 floaters
       gt/parts.npy, gt/subparts.npy                    (N,) int32 scene-wide part / subpart ids; −1 floaters
       gt/floaters.npy                                  (N,) uint8 0 surface, 1 free-space low-opacity, 2 hidden
-      gt/id_maps/<view>.npy                            (3, H, W) int32 rendered object / part / subpart ids (−1 none)
+      gt/id_maps/<view>.npy                            (3, H, W) int16 rendered object / part / subpart ids (−1 none)
       gt/outliers.json                                 the outlier views: [{view, object, true, as}], share
       gt/3dssg/objects.json, relationships.json        3DSSG layout (relationships [s, o, predicate id, name])
       gt/3dssg/labels.instances.annotated.v2.ply       every Gaussian centre with objectId globalId NYU40 (0 floaters)
@@ -250,7 +250,7 @@ def _write_views(d: Path, name: str, b: Built, cfg: SynthConfig, rng: np.random.
     outliers, n_lmasks = [], 0
     for cam, rgb, ids in _render(b.scene, b.cams, b.labels):
         gtw.write_png(d / "source" / "images" / f"{cam.name}.png", rgb)
-        gtw.write_npy(d / "gt" / "id_maps" / f"{cam.name}.npy", ids)
+        gtw.write_npy(d / "gt" / "id_maps" / f"{cam.name}.npy", ids.astype(np.int16))
         vm = make_masks(ids, b.names, rng, cfg.defects)
         n_elig = sum(1 for g in vm.l_object if g > 0 and b.classes[g - 1] not in SHELL)
         k = int(round(cfg.outlier_share * (n_lmasks + n_elig))) - len(outliers)  # error diffusion: exact share overall

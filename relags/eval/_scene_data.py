@@ -2,15 +2,11 @@
 
 from __future__ import annotations
 
-import logging
 from typing import Sequence
 
 import numpy as np
 
 from relags.scene import SH_C0, GaussianScene
-
-log = logging.getLogger(__name__)
-
 
 def encode(name: str, texts: Sequence[str]) -> np.ndarray:
     """(n, D) unit embeddings of ``texts`` with the encoder called ``name``."""
@@ -59,13 +55,18 @@ def kept_mask(outputs) -> np.ndarray:
     return np.asarray(outputs.hierarchy.labels)[0] >= 0
 
 
-def indicator_scene(scene: GaussianScene, keep: np.ndarray, selected: np.ndarray) -> GaussianScene:
-    """The kept Gaussians, coloured 1 where selected and 0 elsewhere (SH degree 0)."""
-    ind = np.zeros(scene.n, np.float32)
-    ind[np.asarray(selected, np.int64)] = 1.0
+def indicator_scene(scene: GaussianScene, keep: np.ndarray, *selections: np.ndarray) -> GaussianScene:
+    """The kept Gaussians with colour channel j = 1 where in ``selections[j]``, else 0 (SH degree 0).
+
+    Up to three selections share one render (one per colour channel).
+    """
+    if not 1 <= len(selections) <= 3:
+        raise ValueError(f"expected 1 to 3 selections, got {len(selections)}")
+    ind = np.zeros((scene.n, 3), np.float32)
+    for j, sel in enumerate(selections):
+        ind[np.asarray(sel, np.int64), j] = 1.0
     idx = np.flatnonzero(keep)
-    dc = ((ind[idx] - 0.5) / SH_C0).astype(np.float32)
-    sh = np.repeat(dc[:, None, None], 3, axis=2)  # [K, 1, 3]
+    sh = ((ind[idx] - 0.5) / SH_C0).astype(np.float32)[:, None, :]  # [K, 1, 3]
     return GaussianScene(
         means=scene.means[idx], scales=scene.scales[idx], quats=scene.quats[idx],
         opacities=scene.opacities[idx], sh=sh, kind=scene.kind,
@@ -73,11 +74,11 @@ def indicator_scene(scene: GaussianScene, keep: np.ndarray, selected: np.ndarray
 
 
 def render_indicator(scene: GaussianScene, camera, device: str = "cpu", near: float = 0.2) -> np.ndarray:
-    """(H, W) float32 alpha-blended indicator of ``scene`` (from :func:`indicator_scene`) in ``camera``."""
+    """(H, W, 3) float32 alpha-blended indicators of ``scene`` (from :func:`indicator_scene`) in ``camera``."""
     from relags.render import rasterize
 
     res = rasterize(scene, camera, color=True, device=device, near=near)
-    return np.asarray(res.color)[..., 0]
+    return np.asarray(res.color)
 
 
 def resize_nearest(mask: np.ndarray, height: int, width: int) -> np.ndarray:

@@ -140,11 +140,13 @@ def eval_lerf(inputs: SceneInputs, outputs, cfg: RunConfig) -> list[dict]:
         if cam is None:
             raise InputError(inputs.gt["lerf_labels"], f"label frame {f.name!r} has no camera of that name")
         ious = {}
-        for c in f.categories:
-            sub = indicator_scene(outputs.scene, keep, results[c].gaussians)
+        for i in range(0, len(f.categories), 3):  # three queries per render, one per colour channel
+            group = f.categories[i : i + 3]
+            sub = indicator_scene(outputs.scene, keep, *(results[c].gaussians for c in group))
             ind = render_indicator(sub, cam, cfg.render.device, cfg.render.near)
-            pred = resize_nearest(ind > 0.5, f.height, f.width)
-            ious[c] = mask_iou(pred, category_mask(f.objects, c, f.height, f.width))
+            for j, c in enumerate(group):
+                pred = resize_nearest(ind[..., j] > 0.5, f.height, f.width)
+                ious[c] = mask_iou(pred, category_mask(f.objects, c, f.height, f.width))
         per_frame[f.name] = ious
     scene = inputs.ref.name
     parts = _query_levels(inputs) if "lerf_query_levels" in inputs.gt else part_queries(scene)

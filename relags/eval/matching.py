@@ -39,11 +39,24 @@ class Matching:
         return self.cluster >= 0
 
 
+def _aabb(boxes: Sequence) -> tuple[np.ndarray, np.ndarray]:
+    c = np.stack([b.center for b in boxes])  # [K, 3]
+    ext = np.einsum("kij,kj->ki", np.abs(np.stack([b.R for b in boxes])), np.stack([b.half_extents for b in boxes]))
+    return c - ext, c + ext
+
+
 def _iou_matrix(gt_boxes: Sequence, cluster_boxes: Sequence, iou_fn: Callable | None) -> np.ndarray:
     if iou_fn is None:
-        from relags.graph.geometry import obb_iou_matrix
+        from relags.graph.geometry import obb_iou
 
-        return obb_iou_matrix(gt_boxes, cluster_boxes)
+        # Boxes whose world-axis-aligned bounds do not overlap have IoU 0: skip the exact clipping.
+        lo_g, hi_g = _aabb(gt_boxes)
+        lo_c, hi_c = _aabb(cluster_boxes)
+        near = np.all((lo_g[:, None] < hi_c[None]) & (lo_c[None] < hi_g[:, None]), axis=2)  # [G, K]
+        out = np.zeros(near.shape)
+        for i, j in zip(*np.nonzero(near)):
+            out[i, j] = obb_iou(gt_boxes[i], cluster_boxes[j])
+        return out
     return np.array([[float(iou_fn(g, c)) for c in cluster_boxes] for g in gt_boxes]).reshape(len(gt_boxes), -1)
 
 
@@ -62,8 +75,8 @@ def match_gt_to_clusters(
         cluster_boxes: K boxes of the clusters of all levels, flattened.
         cluster_level: (K,) level of each cluster box.
         cluster_id: (K,) cluster id within its level.
-        iou_fn: ``iou_fn(a, b) -> float``; default :func:`relags.graph.geometry.obb_iou` (via
-            ``obb_iou_matrix``, which skips pairs whose bounding spheres are disjoint).
+        iou_fn: ``iou_fn(a, b) -> float``; default :func:`relags.graph.geometry.obb_iou` (pairs
+            whose world-axis-aligned bounds are disjoint are 0 without clipping).
         min_iou: matches with IoU <= this are dropped (0: any overlap matches).
 
     Returns:

@@ -22,50 +22,97 @@ KIND_3DGS = 0
 KIND_2DGS = 1
 
 
-@nb.njit(cache=True)
-def bin_tiles(order, rect, ntx, nty):
-    """Tile lists in depth order (a counting sort of the (tile, Gaussian) pairs by tile).
+@nb.njit(parallel=True, cache=True)
+def bin_tiles(rect_s, ntx, nty, n_blocks=16):
+    """Tile lists in depth order: a parallel counting sort of the (tile, Gaussian) pairs by tile.
+
+    The depth-sorted Gaussians are cut into ``n_blocks`` consecutive blocks; each block counts its
+    pairs per tile, and fills its own slots (after those of earlier blocks), so the result is the
+    same as a serial pass in depth order.
 
     Args:
-        order: (G,) int64 indices of the un-culled Gaussians, sorted by depth (stable).
-        rect: (N, 4) int32 inclusive footprints (u0, u1, v0, v1).
+        rect_s: (G, 4) int32 inclusive footprints (u0, u1, v0, v1) of the un-culled Gaussians in
+            depth order (j = depth rank).
 
     Returns:
-        tile_off (ntx·nty + 1,) int64 offsets into tile_list (P,) int32 Gaussian ids;
-        gptr (G + 1,) int64 and gpairs (P,) int64: the pair slots of order[j] are
+        tile_off (ntx·nty + 1,) int64 offsets into tile_list (P,) int32 depth ranks;
+        gptr (G + 1,) int64 and gpairs (P,) int64: the pair slots of rank j are
         gpairs[gptr[j]:gptr[j + 1]], in increasing tile order.
     """
     n_tiles = ntx * nty
-    G = order.shape[0]
-    tr = np.empty((G, 4), np.int32)  # tile ranges in depth order: one random read per Gaussian
-    counts = np.zeros(n_tiles + 1, np.int64)
+    G = rect_s.shape[0]
+    tr = np.empty((G, 4), np.int32)  # tile ranges
+    cnt = np.empty(G, np.int64)
+    for j in nb.prange(G):
+        tr[j, 0], tr[j, 1] = rect_s[j, 0] // TILE, rect_s[j, 1] // TILE
+        tr[j, 2], tr[j, 3] = rect_s[j, 2] // TILE, rect_s[j, 3] // TILE
+        cnt[j] = (tr[j, 1] - tr[j, 0] + 1) * (tr[j, 3] - tr[j, 2] + 1)
     gptr = np.zeros(G + 1, np.int64)
-    for j in range(G):
-        g = order[j]
-        tx0, tx1 = rect[g, 0] // TILE, rect[g, 1] // TILE
-        ty0, ty1 = rect[g, 2] // TILE, rect[g, 3] // TILE
-        tr[j, 0], tr[j, 1], tr[j, 2], tr[j, 3] = tx0, tx1, ty0, ty1
-        for ty in range(ty0, ty1 + 1):
-            for tx in range(tx0, tx1 + 1):
-                counts[ty * ntx + tx + 1] += 1
-        gptr[j + 1] = gptr[j] + (tx1 - tx0 + 1) * (ty1 - ty0 + 1)
-    tile_off = np.cumsum(counts)
+    gptr[1:] = np.cumsum(cnt)
+    n_blocks = max(1, min(n_blocks, G))
+    bounds = np.linspace(0, G, n_blocks + 1).astype(np.int64)
+    block_counts = np.zeros((n_blocks, n_tiles), np.int64)
+    for b in nb.prange(n_blocks):
+        for j in range(bounds[b], bounds[b + 1]):
+            for ty in range(tr[j, 2], tr[j, 3] + 1):
+                for tx in range(tr[j, 0], tr[j, 1] + 1):
+                    block_counts[b, ty * ntx + tx] += 1
+    tile_off = np.zeros(n_tiles + 1, np.int64)
+    tile_off[1:] = np.cumsum(block_counts.sum(axis=0))
+    cursor = np.empty((n_blocks, n_tiles), np.int64)
+    cursor[0] = tile_off[:-1]
+    for b in range(1, n_blocks):
+        cursor[b] = cursor[b - 1] + block_counts[b - 1]
     n_pairs = tile_off[-1]
     tile_list = np.empty(n_pairs, np.int32)
     gpairs = np.empty(n_pairs, np.int64)
-    cursor = tile_off[:-1].copy()
-    q = 0
-    for j in range(G):
-        g = order[j]
-        for ty in range(tr[j, 2], tr[j, 3] + 1):
-            for tx in range(tr[j, 0], tr[j, 1] + 1):
-                t = ty * ntx + tx
-                pos = cursor[t]
-                tile_list[pos] = g
-                gpairs[q] = pos
-                q += 1
-                cursor[t] = pos + 1
+    for b in nb.prange(n_blocks):
+        for j in range(bounds[b], bounds[b + 1]):
+            q = gptr[j]
+            for ty in range(tr[j, 2], tr[j, 3] + 1):
+                for tx in range(tr[j, 0], tr[j, 1] + 1):
+                    t = ty * ntx + tx
+                    pos = cursor[b, t]
+                    tile_list[pos] = j
+                    gpairs[q] = pos
+                    q += 1
+                    cursor[b, t] = pos + 1
     return tile_off, tile_list, gptr, gpairs
+
+
+PACK = 13
+"""Columns of the packed per-Gaussian record: mx, my, params[0..8], o, lo."""
+
+
+@nb.njit(parallel=True, cache=True)
+def pack(order, mean2d, params, opac, rect, colors):
+    """Gather what the blending reads into depth-ordered, contiguous records.
+
+    Tiles then read their splats by increasing depth rank from one (G, 13) float64 table instead of
+    five scattered arrays (a cache miss each). lo = log(1/(255·o)) − 1e-3 is the exponent below
+    which α < 1/255 (−inf where o < 1/255: never blended).
+
+    Returns:
+        packed (G, 13) float64, rect_s (G, 4) int32, colors_s (G, 3) float32 (empty if colors is).
+    """
+    G = order.shape[0]
+    packed = np.empty((G, PACK))
+    rect_s = np.empty((G, 4), np.int32)
+    colors_s = np.empty((G if colors.shape[0] else 0, 3), np.float32)
+    for j in nb.prange(G):
+        g = order[j]
+        packed[j, 0], packed[j, 1] = mean2d[g, 0], mean2d[g, 1]
+        for q in range(9):
+            packed[j, 2 + q] = params[g, q]
+        o = np.float64(opac[g])
+        packed[j, 11] = o
+        packed[j, 12] = math.log(ALPHA_MIN / o) - 1e-3 if o >= ALPHA_MIN else np.inf
+        for q in range(4):
+            rect_s[j, q] = rect[g, q]
+        if colors.shape[0]:
+            for c in range(3):
+                colors_s[j, c] = colors[g, c]
+    return packed, rect_s, colors_s
 
 
 @nb.njit(inline="always", cache=True)
@@ -84,14 +131,14 @@ def _span_3dgs(dy, a, b, c, lo):
 @nb.njit(parallel=True, cache=True)
 def raster_tiles(
     t_begin, t_end, tile_off, tile_list, ntx, width, height, kind, near,
-    mean2d, params, opac, rect, colors,
+    packed, rect, colors,
     do_color, do_dom, do_max, do_trace, labels, codes,
     out_color, out_T, out_dom, out_domw, pair_max, pair_count, pair_trace,
 ):  # fmt: skip
     """Blend tiles t_begin..t_end−1 front to back (ALGORITHMS.md §1).
 
     Per pixel it writes out_color (H, W, 3) (without background), out_T (H, W) final transmittance,
-    out_dom/out_domw (H, W) first strict argmax of w; per pair slot k: pair_max[k] max w,
+    out_dom (depth RANK, −1 none) and out_domw (H, W) first strict argmax of w; per pair slot k: pair_max[k] max w,
     pair_count[k] pixels with w > 0 and pair_trace[k − tile_off[t_begin], s, :] Σ w·codes[labels[s]].
 
     Work saved without changing results (every pixel that may blend is still tested exactly):
@@ -119,15 +166,14 @@ def raster_tiles(
         for k in range(k0, k1):
             if n_done == n_pix:
                 break
-            g = tile_list[k]
-            o = np.float64(opac[g])
-            if o < ALPHA_MIN:
+            g = tile_list[k]  # depth rank: rows of packed / rect / colors
+            o, lo = packed[g, 11], packed[g, 12]
+            if lo == np.inf:  # o < 1/255: α ≤ o is never blended
                 continue
-            lo = math.log(ALPHA_MIN / o) - 1e-3  # below this exponent α < 1/255
-            mx, my = mean2d[g, 0], mean2d[g, 1]
-            m0, m1, m2 = params[g, 0], params[g, 1], params[g, 2]
-            m3, m4, m5 = params[g, 3], params[g, 4], params[g, 5]
-            m6, m7, m8 = params[g, 6], params[g, 7], params[g, 8]
+            mx, my = packed[g, 0], packed[g, 1]
+            m0, m1, m2 = packed[g, 2], packed[g, 3], packed[g, 4]
+            m3, m4, m5 = packed[g, 5], packed[g, 6], packed[g, 7]
+            m6, m7, m8 = packed[g, 8], packed[g, 9], packed[g, 10]
             q = math.exp(-m0)  # 3DGS: ratio of successive first differences along a row
             u0, u1 = max(rect[g, 0], x0), min(rect[g, 1], x1 - 1)
             v0, v1 = max(rect[g, 2], y0), min(rect[g, 3], y1 - 1)

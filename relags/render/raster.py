@@ -159,12 +159,13 @@ def _rasterize_cpu(scene, camera, color, dominant, max_weight, trace, background
         labels, codes = np.zeros((0, H, W), np.int32), np.zeros((0, 0), np.float32)
     S, Dc = labels.shape[0], codes.shape[1]
     pr = project(scene, camera, near)
-    ntx, nty = (W + _cpu.TILE - 1) // _cpu.TILE, (H + _cpu.TILE - 1) // _cpu.TILE
-    tile_off, tile_list, gptr, gpairs = _cpu.bin_tiles(pr.order, pr.rect, ntx, nty)
-    n_pairs = int(tile_off[-1])
     valid = np.zeros(n, np.bool_)
     valid[pr.order] = True
     colors = sh_colors(scene, camera, valid) if color else np.zeros((0, 3), np.float32)
+    packed, rect_s, colors_s = _cpu.pack(pr.order, pr.mean2d, pr.params, _as_f32(scene.opacities), pr.rect, colors)
+    ntx, nty = (W + _cpu.TILE - 1) // _cpu.TILE, (H + _cpu.TILE - 1) // _cpu.TILE
+    tile_off, tile_list, gptr, gpairs = _cpu.bin_tiles(rect_s, ntx, nty)
+    n_pairs = int(tile_off[-1])
     out_color = np.zeros((H, W, 3) if color else (0, 0, 3), np.float32)
     out_T = np.ones((H, W), np.float32)
     out_dom = np.full((H, W) if dominant else (0, 0), -1, np.int32)
@@ -181,7 +182,7 @@ def _rasterize_cpu(scene, camera, color, dominant, max_weight, trace, background
         with numba.parallel_chunksize(max(1, (t1 - t0) // (16 * numba.get_num_threads()))):
             _cpu.raster_tiles(
                 t0, t1, tile_off, tile_list, ntx, W, H, kind, float(near),
-                pr.mean2d, pr.params, _as_f32(scene.opacities), pr.rect, colors,
+                packed, rect_s, colors_s,
                 color, dominant, max_weight, do_trace, labels, codes,
                 out_color, out_T, out_dom, out_domw, pair_max, pair_count, pair_trace,
             )  # fmt: skip
@@ -193,7 +194,7 @@ def _rasterize_cpu(scene, camera, color, dominant, max_weight, trace, background
         alpha=1.0 - out_T,
         depth=pr.depth,
         color=out_color if color else None,
-        dominant_id=out_dom if dominant else None,
+        dominant_id=np.append(pr.order, -1).astype(np.int32)[out_dom] if dominant else None,  # rank -> id, −1 stays
         dominant_weight=out_domw if dominant else None,
         max_weight=_cpu.reduce_max(pr.order, gptr, gpairs, pair_max, n) if max_weight else None,
         trace=trace_out,

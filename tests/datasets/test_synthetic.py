@@ -8,13 +8,12 @@ from __future__ import annotations
 import csv
 import filecmp
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
-from reference.synthetic import object_points, rasterize_polygon_loop
+from reference.synthetic import object_points, prim_boundary_points, rasterize_polygon_loop
 
 from relags.datasets import synthetic, vocab
 from relags.datasets.synthetic import SIZES, SynthConfig, generate_dataset, list_scenes, load_inputs
@@ -114,7 +113,9 @@ def test_each_part_lies_within_its_objects_box(root):
     d = _scene(root)
     scene = _json(d / "gt/scene.json")
     inst, part, sub = (np.load(d / f"gt/{k}.npy") for k in ("instances", "parts", "subparts"))
-    means = np.asarray(__import__("relags.io", fromlist=["x"]).read_gaussians(d / "model/point_cloud/iteration_30000/point_cloud.ply").means)
+    from relags.io import read_gaussians
+
+    means = np.asarray(read_gaussians(d / "model/point_cloud/iteration_30000/point_cloud.ply").means)
     part_obj = {p["id"]: o["id"] for o in scene["objects"] for p in o["parts"]}
     sub_part = {s["id"]: p["id"] for o in scene["objects"] for p in o["parts"] for s in p["subparts"]}
     surf = inst >= 0
@@ -131,8 +132,6 @@ def test_each_part_lies_within_its_objects_box(root):
         for p in o["parts"]:  # every primitive of every part lies in the object's box too
             for s in p["subparts"]:
                 for q in s["primitives"]:
-                    from reference.synthetic import prim_boundary_points
-
                     loc = (prim_boundary_points(q) - c) @ R
                     assert np.all(np.abs(loc) <= h + 0.005), (o["class"], p["name"])
         n_checked += 1

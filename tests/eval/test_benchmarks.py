@@ -288,3 +288,19 @@ def test_3dssg_pairs_matched_below_the_top_level_use_the_edge_between_their_top_
     got = {(r.metric, r.k): r.value for r in m.itertuples()}
     assert got[("predicate_recall", 3.0)] == 1.0  # chair->table via the top-level edge; table->chair: far none
     assert got[("triplet_recall", 5.0)] == 1.0
+
+
+def test_three_indicators_in_one_render_equal_three_single_renders():
+    from relags.eval._scene_data import indicator_scene, render_indicator
+
+    K = np.array([[50, 0, 32], [0, 50, 24], [0, 0, 1]], float)
+    cam = Camera(np.eye(4), K, 64, 48, "v")
+    rng = np.random.default_rng(0)
+    means = np.c_[rng.uniform(-1, 1, (300, 2)), rng.uniform(2.5, 4, 300)]
+    sc = gscene(means, opac=0.7, scale=0.05)
+    keep = rng.uniform(size=300) > 0.1
+    sels = [rng.choice(300, 80, replace=False) for _ in range(3)]
+    both = render_indicator(indicator_scene(sc, keep, *sels), cam)
+    for j, s in enumerate(sels):
+        single = render_indicator(indicator_scene(sc, keep, s), cam)[..., 0]
+        np.testing.assert_allclose(both[..., j], single, rtol=0, atol=1e-5)

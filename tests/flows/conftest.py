@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from tiny_synth import VARIANTS, tiny_dataset
+from tiny_synth import OVERRIDES, VARIANTS, tiny_dataset
 
 
 @pytest.fixture(scope="session")
@@ -50,5 +50,5 @@ def reference(tiny_root, tmp_path_factory):
     from flows.benchmark import build_plan, run_in_process
 
     out = tmp_path_factory.mktemp("ref_out")
-    plan = build_plan("synthetic", tiny_root, out, None, VARIANTS, run_id="ref")
+    plan = build_plan("synthetic", tiny_root, out, None, VARIANTS, overrides=OVERRIDES, run_id="ref")
     return run_in_process(plan)

@@ -18,7 +18,7 @@ import pytest
 from flows.benchmark import build_plan, run_benchmark_flow, run_in_process
 from flows.runner import task_runner
 from relags import artifacts as A
-from tiny_synth import VARIANTS, with_bad_scene
+from tiny_synth import OVERRIDES, VARIANTS, with_bad_scene
 
 ROOT = Path(__file__).resolve().parents[2]
 RELAGS = [sys.executable, "-c", "import sys; from flows.cli import main; sys.exit(main())"]
@@ -42,7 +42,7 @@ def test_the_in_process_reference_reuses_shared_stages_and_writes_documented_out
 
 
 def test_two_dask_workers_give_byte_identical_metrics_and_a_rerun_does_no_work(reference, cluster, tiny_root, tmp_path):
-    plan = build_plan("synthetic", tiny_root, tmp_path, None, VARIANTS, run_id="dask")
+    plan = build_plan("synthetic", tiny_root, tmp_path, None, VARIANTS, overrides=OVERRIDES, run_id="dask")
     first = run_benchmark_flow(plan, task_runner(cluster))
     assert first.n_failed == 0
     assert _metrics_bytes(first.run_dir) == _metrics_bytes(reference.run_dir)
@@ -51,7 +51,7 @@ def test_two_dask_workers_give_byte_identical_metrics_and_a_rerun_does_no_work(r
         for name in ("gaussians", "clusters", "edges", "metrics"):
             assert A.artifact_path(spec.out, name).read_bytes() == A.artifact_path(ref_dir, name).read_bytes(), (spec.label, name)
     timings = {s.label: A.artifact_path(s.out, "timings").read_bytes() for s in plan.specs}
-    again = run_benchmark_flow(build_plan("synthetic", tiny_root, tmp_path, None, VARIANTS, run_id="dask2"), task_runner(cluster))
+    again = run_benchmark_flow(build_plan("synthetic", tiny_root, tmp_path, None, VARIANTS, overrides=OVERRIDES, run_id="dask2"), task_runner(cluster))
     assert {r.action for r in again.records} == {"cached"} and len(again.records) == len(first.records)
     assert {s.label: A.artifact_path(s.out, "timings").read_bytes() for s in plan.specs} == timings
     assert json.loads((again.run_dir / "run.json").read_text())["stages_ran"] == 0
@@ -63,7 +63,7 @@ def test_a_bad_scene_lands_in_failures_the_rest_complete_and_the_cli_exits_non_z
     out = tmp_path / "out"
     shutil.copytree(Path(reference.run_dir).parents[1], out, ignore=shutil.ignore_patterns("runs"))
     cmd = RELAGS + ["benchmark", "--dataset", "synthetic", "--root", str(bad_root), "--out", str(out), "--workers", "2",
-                    "--run-id", "cli", "--no-progress"]  # fmt: skip
+                    "--run-id", "cli", "--no-progress", "--set", OVERRIDES[0]]  # fmt: skip
     env = {**os.environ, "PREFECT_API_URL": prefect_api}
     p = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
     assert p.returncode == 1, p.stderr[-3000:]
@@ -97,7 +97,7 @@ def _worker_running_a_task(address: str, timeout: float = 120.0) -> tuple[int, s
 def test_killing_a_worker_mid_run_then_rerunning_completes_with_the_same_results(reference, prefect_api, tiny_root, tmp_path):
     out = tmp_path / "out"
     cmd = RELAGS + ["benchmark", "--dataset", "synthetic", "--root", str(tiny_root), "--out", str(out), "--workers", "2",
-                    "--variants", "default", "--variants", "rofa_off", "--run-id", "killed", "--no-progress", "--no-report"]  # fmt: skip
+                    "--variants", "default", "--variants", "rofa_off", "--run-id", "killed", "--no-progress", "--no-report", "--set", OVERRIDES[0]]  # fmt: skip
     env = {**os.environ, "PREFECT_API_URL": prefect_api, "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     line = ""
@@ -114,7 +114,7 @@ def test_killing_a_worker_mid_run_then_rerunning_completes_with_the_same_results
     os.kill(pid, signal.SIGKILL)
     proc.communicate(timeout=300)
     # whatever the killed run did, a rerun completes and gives the reference's results
-    plan = build_plan("synthetic", tiny_root, out, None, VARIANTS, run_id="rerun")
+    plan = build_plan("synthetic", tiny_root, out, None, VARIANTS, overrides=OVERRIDES, run_id="rerun")
     rerun = run_in_process(plan)
     assert rerun.n_failed == 0
     assert _metrics_bytes(rerun.run_dir) == _metrics_bytes(reference.run_dir)

@@ -13,6 +13,10 @@ TINY = {"n_scenes": 1, "size": "tiny", "seed": 3, "n_objects": (4, 6)}
 VARIANTS = {"default": (), "rofa_off": ("lift.method=mean",)}
 """Two benchmark variants; the second shares load, prune and hierarchy with the first."""
 
+OVERRIDES = ("hierarchy.cp_threads=1",)
+"""Applied to every run compared byte for byte: parallel cut pursuit's superpoints depend on its
+thread count (0 = numba's, which differs between this process and single-threaded Dask workers)."""
+
 
 def tiny_dataset(base: Path) -> Path:
     """``base/tiny`` holding the tiny set, generated on first use."""

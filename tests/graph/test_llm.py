@@ -51,6 +51,10 @@ class FakeLLM:
                 body = json.loads(self.rfile.read(int(self.headers["Content-Length"])))
                 fake.requests.append({"path": self.path, "auth": self.headers.get("Authorization"), "body": body})
                 action = fake.script.get(n)
+                if action and action[0] == "sleep":
+                    import time
+
+                    time.sleep(action[1])
                 if action and action[0] == "status":
                     self.send_response(action[1])
                     self.send_header("Retry-After", "0")
@@ -71,7 +75,10 @@ class FakeLLM:
                 self.send_header("Content-Type", "application/json")
                 self.send_header("Content-Length", str(len(data)))
                 self.end_headers()
-                self.wfile.write(data)
+                try:
+                    self.wfile.write(data)
+                except BrokenPipeError:  # the client gave up (timeout test)
+                    pass
 
         return H
 
@@ -201,6 +208,21 @@ def test_http_errors_after_retries_and_client_errors_never_reveal_the_key(server
     with pytest.raises(LLMError, match="HTTP 401") as e:
         client.complete({"model": "m", "messages": [{"role": "user", "content": "x"}]})
     assert KEY not in str(e.value)
+
+
+def test_a_request_that_times_out_is_retried(server):
+    server.script = {0: ("sleep", 1.5)}
+    waits = []
+    client = ChatClient(server.base_url, "m", timeout=0.5, retries=2, backoff=0.01, sleep=waits.append)
+    content = client.complete(client_body := {"model": "m", "messages": [{"role": "user", "content": [{"type": "text", "text": f"{MARKS_LINE} 0, 1"}, {"type": "image_url", "image_url": {"url": _tiny_png()}}]}]})
+    assert client.requests == 2 and waits == [0.01]
+    assert parse_triplets(content, [0, 1]) == [(1, "standing on", 0)] and client.cache.get(ResponseCache.key(client_body)) == content
+
+
+def _tiny_png():
+    from relags.graph.llm import draw_marks, png_data_url
+
+    return png_data_url(draw_marks(np.zeros((8, 8, 3), np.uint8), []))
 
 
 def test_a_missing_endpoint_is_a_clear_error(monkeypatch):

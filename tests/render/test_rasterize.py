@@ -165,3 +165,33 @@ def test_bad_trace_inputs_are_rejected_with_their_shape():
         rasterize(random_scene(5), camera(), trace=(np.zeros((1, 5, 5), np.int32), np.zeros((2, 3), np.float32)))
     with pytest.raises(ValueError, match="out of range"):
         rasterize(random_scene(5), camera(), trace=(np.full((1, 24, 32), 2, np.int32), np.zeros((2, 3), np.float32)))
+
+
+def test_binning_in_parallel_blocks_equals_one_serial_pass():
+    from relags.render import _cpu, project
+
+    scene = random_scene(300, "3dgs", 0, seed=14, scale=(0.05, 0.5))
+    pr = project(scene, camera(70, 50, 45.0))
+    rect_s = pr.rect[pr.order]
+    serial = _cpu.bin_tiles(rect_s, 5, 4, 1)
+    for blocks in (2, 7, 16):
+        assert all(np.array_equal(a, b) for a, b in zip(serial, _cpu.bin_tiles(rect_s, 5, 4, blocks)))
+    tile_off, tile_list, gptr, gpairs = serial
+    assert tile_off[-1] > 300  # many splats span several tiles
+    for j in range(pr.order.size):  # every pair slot of depth rank j lists j, one per covered tile
+        r = rect_s[j] // 16
+        assert np.all(tile_list[gpairs[gptr[j]:gptr[j + 1]]] == j)
+        assert gptr[j + 1] - gptr[j] == (r[1] - r[0] + 1) * (r[3] - r[2] + 1)
+    for t in range(20):  # tile lists stay in depth order
+        assert np.all(np.diff(tile_list[tile_off[t]:tile_off[t + 1]]) > 0)
+
+
+def test_depth_order_is_by_float32_depth_then_index():
+    from relags.render.raster import depth_order
+
+    depth = np.array([3.0, 1.0, 2.0, 1.0, 0.5, 2.0], np.float32)
+    rect = np.array([[0, 1, 0, 1]] * 6, np.int32)
+    rect[4] = [0, -1, 0, -1]  # culled
+    assert depth_order(depth, rect).tolist() == [1, 3, 2, 5, 0]
+    depth[0] = -1.0  # negative keys do not order as bits: the stable-sort fallback
+    assert depth_order(depth, rect).tolist() == [0, 1, 3, 2, 5]
