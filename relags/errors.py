@@ -18,6 +18,10 @@ class InputError(Exception):
         self.problem = " ".join(str(problem).split())  # always one line
         super().__init__(self.problem if self.path is None else f"{self.path}: {self.problem}")
 
+    def __reduce__(self):
+        # picklable with its two arguments: errors cross process boundaries (Dask workers, Prefect)
+        return (self.__class__, (self.path, self.problem))
+
 
 class PlyError(InputError):
     """A malformed or unsupported Gaussian PLY file."""

@@ -171,3 +171,12 @@ def test_missing_boxes_are_stored_as_nulls_and_read_back_as_none(tmp_path):
     assert back["obb_center"][0] is None and back["obb_center"][2] is None
     np.testing.assert_array_equal(back["obb_center"][1], np.ones(3, np.float32))
     assert back[["obb_center"]].dropna().shape[0] == 1
+
+
+def test_input_errors_survive_pickling_across_processes():
+    import pickle
+
+    from relags.errors import PlyError
+
+    e = pickle.loads(pickle.dumps(PlyError("scene.ply", "truncated   at byte 10")))
+    assert type(e) is PlyError and str(e) == "scene.ply: truncated at byte 10" and e.path == "scene.ply"

@@ -30,7 +30,7 @@ def register(app: typer.Typer) -> None:
         from relags.encoders import get_encoder
         from relags.graph.card import write_model_card
         from relags.graph.data import read_dataset
-        from relags.graph.train import TrainConfig, evaluate, evaluation_graphs, save_model, train
+        from relags.graph.train import TrainConfig, class_embeddings, evaluate, evaluation_graphs, save_model, train
         from relags.graph.predict import GraphModel
         from relags.graph.vocab import predicate_embeddings
 
@@ -52,8 +52,7 @@ def register(app: typer.Typer) -> None:
             save_model(res, enc, out, data)  # export first, then evaluate the exported ONNX
             hs = read_dataset(holdout_root)
             model = GraphModel.load(out)
-            class_emb = {n: v for n, v in zip(sorted({l for s in hs for l in s.labels}), enc.encode(sorted({l for s in hs for l in s.labels})))}
-            graphs = evaluation_graphs(hs, class_emb, cfg.train_gap, cfg.feature_noise, seed + 1)
+            graphs = evaluation_graphs(hs, class_embeddings(hs, enc), cfg.train_gap, cfg.feature_noise, seed + 1)
             holdout = evaluate(model.predict, graphs, predicate_embeddings(enc))
             data["holdout"] = {"root": str(holdout_root), "n_scans": len(hs), "n_relations": int(sum(len(s.relations) for s in hs))}
         meta_path = save_model(res, enc, out, data, holdout)

@@ -167,7 +167,7 @@ def _texture(rng: np.random.Generator, pts: np.ndarray, inst: np.ndarray) -> np.
 
 
 def build_gaussians(room: Room, rng: np.random.Generator, n_target: int, kind: str, sh_degree: int,
-                    floater_fraction: float, hidden_share: float = 0.5, coverage: float = 1.3):
+                    floater_fraction: float, hidden_share: float = 0.5, coverage: float = 1.4):
     """The scene's Gaussians and their labels.
 
     Args:
@@ -195,7 +195,7 @@ def build_gaussians(room: Room, rng: np.random.Generator, n_target: int, kind: s
     R = np.stack([s.tangents, bit, s.normals], axis=2)  # columns t, b, n  # [P, 3, 3]
     su, sv = coverage * s.su, coverage * s.sv
     scales = np.stack([su, sv], 1) if kind == "2dgs" else np.stack([su, sv, 0.08 * np.minimum(su, sv)], 1)
-    opac = rng.uniform(0.9, 0.99, n_s)
+    opac = rng.uniform(0.95, 0.99, n_s)
 
     n_f = int(round(floater_fraction * n_s / (1.0 - floater_fraction))) if floater_fraction > 0 else 0
     n_hidden = int(round(hidden_share * n_f))
@@ -247,9 +247,10 @@ def _free_floaters(room: Room, rng, n: int, spacing: float):
 def _hidden_floaters(room: Room, rng, n: int, spacing: float):
     """Opaque small splats behind the walls (outside the room) and inside solid primitives."""
     W, D, H = room.size
-    solids = [p for o in room.objects if o.mount != "shell" for p in o.prims() if p.solid and min(p.size) > 0.03]
-    n_in = n // 2 if solids else 0
     r = np.minimum(0.2 * spacing, 0.02)
+    margin = 3 * r + 0.01  # the whole 3σ splat stays inside
+    solids = [p for o in room.objects if o.mount != "shell" for p in o.prims() if p.solid and min(p.size) > margin + 0.005]
+    n_in = n // 2 if solids else 0
     pts = []
     if n_in:
         vols = np.array([np.prod(p.size) for p in solids])
@@ -259,7 +260,6 @@ def _hidden_floaters(room: Room, rng, n: int, spacing: float):
             if not k:
                 continue
             p = solids[j]
-            margin = min(3 * r + 0.005, 0.45 * min(p.size))
             got = np.zeros((0, 3))
             while len(got) < k:
                 lo, hi = p.bounds()
@@ -269,8 +269,8 @@ def _hidden_floaters(room: Room, rng, n: int, spacing: float):
     n_out = n - n_in
     side = rng.integers(0, 4, n_out)
     depth = rng.uniform(0.1 + 3 * r + 0.02, 0.6, n_out)
-    along = rng.uniform(0, 1, n_out)
-    z = rng.uniform(0.1, H - 0.1, n_out)
+    along = rng.uniform(0.08, 0.92, n_out)  # away from the corners, where two faces' edges meet
+    z = rng.uniform(0.25, H - 0.25, n_out)
     out = np.zeros((n_out, 3))
     for k, w in enumerate(room.walls):
         sel = side == k

@@ -60,6 +60,8 @@ def render_model_card(meta: dict) -> str:
         "## Training data",
         f"- Dataset `{data['dataset']}` at `{data['root']}`: {data['n_scans']} scans, {data['n_objects']} objects, "
         f"{data['n_relations']} annotated relationships; {len(tr['train_scans'])} train / {len(tr['val_scans'])} validation scans (seeded split).",
+        *([f"- Generated with `{data['generated_with']}`."] if "generated_with" in data else []),
+        *([f"- Command: `{data['command']}`."] if "command" in data else []),
         "- Node language features in training: the class name's text embedding plus isotropic Gaussian noise "
         f"(noise {cfg['feature_noise']}), renormalised — NOT features lifted from images.",
         "- Synthetic scenes only: it has never seen a real scan; expect a domain gap on real data.",
@@ -67,7 +69,8 @@ def render_model_card(meta: dict) -> str:
         "## Config",
         f"- {json.dumps(cfg)}",
         f"- {len(hist)} epochs in {tr['seconds']:.0f} s ({tr['threads']} torch threads, torch {tr['torch']}); "
-        f"final training loss {hist[-1]['loss']:.4f} ({hist[-1]['loss_kind']}), final validation R@3 {hist[-1]['val_r3']:.3f}.",
+        + (f"{tr['conditions']}; " if "conditions" in tr else "")
+        + f"final training loss {hist[-1]['loss']:.4f} ({hist[-1]['loss_kind']}), final validation R@3 {hist[-1]['val_r3']:.3f}.",
         "",
         "## Metrics",
         "Predicate R@K: a ground-truth (edge, predicate) pair is a hit when the predicate ranks ≤ K among the "
@@ -80,7 +83,16 @@ def render_model_card(meta: dict) -> str:
     ]
     if "holdout" in meta["metrics"]:
         h = data.get("holdout", {})
-        out += ["", f"### Held-out scenes (`{h.get('root', '?')}`, {h.get('n_scans', '?')} scans, generated with another seed)", *_table(meta["metrics"]["holdout"]), *_summary(meta["metrics"]["holdout"])]
+        gen = f", `{h['generated_with']}`" if "generated_with" in h else ""
+        out += ["", f"### Held-out scenes (`{h.get('root', '?')}`, {h.get('n_scans', '?')} scans, generated with another seed{gen})", *_table(meta["metrics"]["holdout"]), *_summary(meta["metrics"]["holdout"])]
+    out += [
+        "",
+        "## Checks",
+        "- `tests/graph/test_shipped.py`: on 3 of the held-out scenes (gt/3dssg copied to `tests/graph/data/synthetic_holdout`) "
+        "the shipped model must reach pooled R@3 ≥ 0.9 on the geometric predicates, and a freshly initialised network of the "
+        "same shape must stay at least 0.3 below it.",
+        "- Individual geometric predicates can be below 0.9 (see the tables: `inside` has only a handful of pairs).",
+    ]
     return "\n".join(out) + "\n"
 
 

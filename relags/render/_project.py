@@ -16,7 +16,15 @@ all implement exactly this, in float64):
   empty footprint, a centre depth ≤ near, a non-positive 2D covariance determinant or (2DGS) a 3σ
   disc crossing the camera's principal plane is culled.
 
-A splat is evaluated only at pixels of its footprint; outside it contributes nothing. 3DGS follows
+A splat is evaluated only at pixels of its footprint; outside it contributes nothing.
+
+Blending (``_cpu.raster_tiles``, ``_torch``, the reference): α = min(0.99, o·exp(−½ dᵀΣ'⁻¹d)) for
+3DGS; for 2DGS ρ = min(u² + v², 2‖d‖²) with (u, v) the ray–splat intersection in the surfel's
+tangent frame (units of its scales) and d the offset from m, α = min(0.99, o·exp(−½ρ)), skipped
+where the depth of the point used is < near: the intersection's depth, or — where the 2‖d‖²
+low-pass term is the smaller, so the intersection is not what is drawn — the centre's depth, as
+2DGS does (a surfel seen edge-on can intersect the ray behind the camera). Then α < 1/255 is
+skipped, a pixel stops at the first splat with T·(1 − α) < 1e-4 (not blended), w = α·T. 3DGS follows
 3DGS in clamping x/z and y/z to the view frustum widened by 15 % of the image per side before the
 Jacobian (this only changes Gaussians whose centre lies well outside the image).
 """

@@ -13,12 +13,13 @@ from flows.benchmark import run_benchmark_flow
 from flows.runner import task_runner
 from relags import artifacts as A
 from relags.io import read_gaussians
+from tiny_synth import OVERRIDES
 
 
 def test_annotate_on_dask_writes_3dssg_relationships_and_a_level_labelled_ply(reference, cluster, tiny_root, tmp_path):
     out = tmp_path / "out"
     shutil.copytree(Path(reference.run_dir).parents[1] / "synthetic", out / "synthetic")  # stages are current: only exports run
-    plan = annotate_plan(out, dataset="synthetic", root=tiny_root, run_id="ann")
+    plan = annotate_plan(out, dataset="synthetic", root=tiny_root, overrides=OVERRIDES, run_id="ann")
     assert plan.specs[0].stages == ANNOTATE_STAGES and "evaluate" not in ANNOTATE_STAGES
     s = run_benchmark_flow(plan, task_runner(cluster), export=True)
     assert s.n_failed == 0 and {r.action for r in s.records} == {"cached"}

@@ -37,6 +37,8 @@ def with_bad_scene(root: Path, dest: Path, bad: str = "scene_bad") -> Path:
     man = yaml.safe_load((dest / "manifest.yaml").read_text())
     src = dest / man["scenes"][0]
     shutil.copytree(src, dest / bad)
+    for p in sorted((dest / bad).rglob(f"*{src.name}*"), key=lambda p: -len(p.parts)):  # names keyed by scene
+        p.rename(p.with_name(p.name.replace(src.name, bad)))
     ply = next((dest / bad).glob("model/point_cloud/iteration_*/point_cloud.ply"))
     data = ply.read_bytes()
     ply.write_bytes(data[: len(data) // 2])

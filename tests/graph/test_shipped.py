@@ -6,7 +6,6 @@ tests/graph/data/synthetic_holdout holds gt/3dssg of 3 of the 12 held-out scenes
 
 from pathlib import Path
 
-import numpy as np
 import torch
 
 from relags.graph.card import pooled

@@ -91,6 +91,6 @@ def test_pruning_the_trained_donut_keeps_a_plausible_share(real_data):
     share = res.kept.size / scene.n
     assert 0.6 < share < 0.98, share  # measured 0.872 with these cameras
     assert np.array_equal(res.kept, np.flatnonzero(res.max_weight > 5e-4))
-    # a stricter threshold keeps a subset
-    strict = prune_gaussians(scene, cams, PruneConfig(tau_contrib=5e-2))
+    # a stricter threshold over a subset of the views keeps a subset
+    strict = prune_gaussians(scene, cams[::3], PruneConfig(tau_contrib=5e-2))  # fewer views, higher tau
     assert strict.kept.size < res.kept.size and np.isin(strict.kept, res.kept).all()
