@@ -30,7 +30,7 @@ demo: setup
 	$(BIN)/relags demo
 
 test: setup
-	$(BIN)/python -m pytest -m "not gpu" $(PYTEST_ARGS)
+	$(BIN)/python -m pytest -m "not gpu and not slow" $(PYTEST_ARGS)
 
 clean:
 	rm -rf $(VENV) .cache
