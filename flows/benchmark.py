@@ -384,6 +384,13 @@ def dump_json(obj) -> str:
     return json.dumps(obj, indent=2, default=str)
 
 
+def _quiet() -> None:
+    """Prefect's and Dask's INFO chatter off the console (the progress bar says what happens)."""
+    if not log.isEnabledFor(logging.INFO):
+        for name in ("prefect", "distributed", "prefect.flow_runs", "prefect.task_runs", "prefect.task_runner.dask"):
+            logging.getLogger(name).setLevel(logging.WARNING)
+
+
 def run_plan(
     plan: BenchmarkPlan,
     *,
@@ -421,6 +428,7 @@ def run_plan(
     api = ensure_api_server()
     gpu = any(s.config_obj().render.device.startswith("cuda") for s in plan.specs)
     with dask_cluster(workers, address, slurm, gpu=gpu) as info:
+        _quiet()
         say(f"Dask dashboard: {info.dashboard or 'n/a'} (scheduler {info.address}, {info.workers or '?'} workers)")
         with StageProgress(total, show_progress) as bar:
             return run_benchmark_flow(

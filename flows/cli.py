@@ -40,7 +40,9 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the exit code."""
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     try:
-        app(args=argv, standalone_mode=False)
+        rc = app(args=argv, standalone_mode=False)
+        if isinstance(rc, int) and rc:  # click returns (not raises) typer.Exit(code) without standalone mode
+            return rc
     except InputError as e:
         print(f"relags: error: {e}", file=sys.stderr)
         return 2

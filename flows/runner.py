@@ -117,6 +117,7 @@ def dask_cluster(
         gpu: workers advertise ``resources={"GPU": 1}`` (local clusters).
         memory_limit: per-worker memory limit of a local cluster (Dask's default when None).
     """
+    logging.getLogger("distributed").setLevel(logging.WARNING)  # scheduler chatter is not the user's business
     if address:
         yield ClusterInfo(address, _dashboard_of(address), 0, "address")
         return

@@ -21,6 +21,7 @@ def register(app: typer.Typer) -> None:
         floaters: float = typer.Option(0.08, "--floaters", help="Share of floater Gaussians (free-space and hidden)."),
         outliers: float = typer.Option(0.1, "--outliers", help="Share of object masks whose feature is another class's."),
         encoder: str = typer.Option("minilm", "--encoder", help="Text encoder of the mask features (relags.encoders)."),
+        workers: int = typer.Option(1, "--workers", min=1, help="Scenes generated in parallel processes (same bytes)."),
         threads: Optional[int] = typer.Option(None, "--threads", help="numba threads for rasterising (default: numba's)."),
     ) -> None:
         """Generate N synthetic scenes with ground truth for every benchmark (docs/synthetic.md)."""
@@ -31,6 +32,6 @@ def register(app: typer.Typer) -> None:
 
             numba.set_num_threads(int(threads))
         t0 = time.perf_counter()
-        root = generate_dataset(out, n_scenes=scenes, size=size, seed=seed, kind=kind, sh_degree=sh_degree,
+        root = generate_dataset(out, n_scenes=scenes, size=size, seed=seed, workers=workers, kind=kind, sh_degree=sh_degree,
                                 floater_fraction=floaters, outlier_share=outliers, encoder=encoder)  # fmt: skip
         typer.echo(f"wrote {scenes} {size} scene(s) to {root} in {time.perf_counter() - t0:.1f} s")

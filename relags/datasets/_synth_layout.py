@@ -76,7 +76,7 @@ def shell(rng: np.random.Generator, size) -> tuple[list[Obj], list[Wall]]:
     """Floor, ceiling and four walls as objects (slabs 0.1 m thick outside the interior)."""
     W, D, H = size
     t = 0.1
-    floor_col, wall_col = lib._pick(rng, lib.SHELL["floor"]), lib._pick(rng, lib.SHELL["wall"])
+    floor_col, wall_col = lib._pick(rng, lib.SHELL_COLORS["floor"]), lib._pick(rng, lib.SHELL_COLORS["wall"])
 
     def slab(cls, c, half, col):
         p = Prim("box", np.asarray(c, float), np.eye(3), tuple(half))

@@ -258,10 +258,50 @@ def outlier_texts(vm: ViewMasks, chosen: np.ndarray, fake: list[str]) -> tuple[l
     return tuple(texts)
 
 
-def features(encoder, texts: tuple[list[str], ...], maps, counts, rng: np.random.Generator, noise: float, name: str) -> ViewLanguage:
-    """A :class:`ViewLanguage` with GLOBAL indices and noisy unit features of the four levels' texts."""
+_TABLES: dict[str, dict[str, np.ndarray]] = {}
+
+
+def text_table(encoder, names) -> dict[str, np.ndarray]:
+    """Embeddings of ``names`` computed once per process in ONE sorted batch with one torch thread.
+
+    Transformer outputs differ in the last bits with the batch they are computed in and with
+    torch's thread count; a fixed batch and thread count make the features — and so the written
+    bytes — independent of which scenes a process generated before and of the machine's cores.
+    (Strings another caller already encoded in this process come from the encoder's memo.)
+    """
+    table = _TABLES.setdefault(encoder.name, {})
+    todo = sorted(set(names) - set(table))
+    if todo:
+        try:
+            import torch
+
+            threads = torch.get_num_threads()
+            torch.set_num_threads(1)
+        except ImportError:  # a non-torch encoder
+            torch = None
+        try:
+            table.update(zip(todo, encoder.encode(todo)))
+        finally:
+            if torch is not None:
+                torch.set_num_threads(threads)
+    return table
+
+
+def features(table: dict[str, np.ndarray], dim: int, texts: tuple[list[str], ...], maps, counts, rng: np.random.Generator,
+             noise: float, name: str) -> ViewLanguage:  # fmt: skip
+    """A :class:`ViewLanguage` with GLOBAL indices and noisy unit features of the four levels' texts.
+
+    Args:
+        table: text -> (D,) clean unit embedding (:func:`text_table`).
+        dim: D.
+        texts: per level (default, s, m, l) the text of each mask.
+        maps, counts: per level the local label maps and mask counts.
+        rng: noise source.
+        noise: norm of the added Gaussian noise.
+        name: the view's image name.
+    """
     flat = [t for lev in texts for t in lev]
-    clean = encoder.encode(flat) if flat else np.zeros((0, encoder.dim), np.float32)
+    clean = np.stack([table[t] for t in flat]).astype(np.float32) if flat else np.zeros((0, dim), np.float32)
     g = rng.normal(0, 1, clean.shape) * (noise / np.sqrt(max(clean.shape[1], 1)))
     f = clean + g
     f = (f / np.maximum(np.linalg.norm(f, axis=1, keepdims=True), 1e-12)).astype(np.float32)

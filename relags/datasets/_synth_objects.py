@@ -26,7 +26,7 @@ CERAMIC = [(0.92, 0.92, 0.90), (0.80, 0.30, 0.25), (0.25, 0.40, 0.75), (0.95, 0.
 GREEN = [(0.20, 0.50, 0.18), (0.30, 0.58, 0.25), (0.15, 0.40, 0.20)]
 TERRACOTTA = [(0.70, 0.38, 0.25), (0.50, 0.45, 0.42)]
 PAPER = [(0.80, 0.20, 0.20), (0.20, 0.35, 0.70), (0.85, 0.75, 0.30), (0.30, 0.60, 0.35), (0.60, 0.30, 0.60)]
-SHELL = {"wall": [(0.86, 0.84, 0.78), (0.78, 0.82, 0.84), (0.88, 0.80, 0.70)],
+SHELL_COLORS = {"wall": [(0.86, 0.84, 0.78), (0.78, 0.82, 0.84), (0.88, 0.80, 0.70)],
          "floor": [(0.55, 0.42, 0.30), (0.45, 0.45, 0.47), (0.70, 0.60, 0.48)]}  # fmt: skip
 
 
@@ -363,3 +363,19 @@ NYU40 = {"floor": "floor", "wall": "wall", "ceiling": "ceiling", "table": "table
          "monitor": "television", "book": "books", "pillow": "pillow", "picture": "picture",
          "clock": "otherprop", "door": "door", "window": "window"}  # fmt: skip
 """3DSSG class -> NYU40 name (ScanNet's mapping: monitors count as televisions, cups as other props)."""
+
+
+def library_names() -> tuple[str, ...]:
+    """Every class, part and subpart name the library can produce (plus ``object``), sorted.
+
+    Names do not depend on the random draws, so one pass over the builders with a fixed generator
+    finds them all.
+    """
+    rng = np.random.default_rng(0)
+    builders = [*FLOOR_BIG.values(), *FLOOR_SMALL.values(), *ON_SURFACE.values(), *ON_WALL.values(), *IN_WALL.values(),
+                table, lambda r: table(r, "coffee table"), chair, pillow, lambda r: book(r, standing=True)]  # fmt: skip
+    names = {"object", "floor", "ceiling", "wall"}
+    for b in builders:
+        o = b(rng)
+        names |= {o.cls} | {p.name for p in o.parts} | {s.name for p in o.parts for s in p.subparts}
+    return tuple(sorted(names))

@@ -47,8 +47,8 @@ from relags.datasets import _synth_gt as gtw
 from relags.datasets._synth_cameras import make_cameras
 from relags.datasets._synth_gaussians import build_gaussians
 from relags.datasets._synth_layout import layout_room
-from relags.datasets._synth_masks import MaskDefects, features, make_masks, outlier_texts
-from relags.datasets._synth_objects import CLASSES
+from relags.datasets._synth_masks import MaskDefects, features, make_masks, outlier_texts, text_table
+from relags.datasets._synth_objects import CLASSES, library_names
 from relags.datasets._synth_relations import derive_relations, object_geometry, reference_axes
 from relags.datasets.base import SceneInputs, SceneRef, safe_join
 from relags.errors import DatasetError, InputError
@@ -241,7 +241,7 @@ def _write_views(d: Path, name: str, b: Built, cfg: SynthConfig, rng: np.random.
     from relags.io.language import write_language_features
 
     enc = get_encoder(cfg.encoder)
-    enc.encode(sorted({*CLASSES, "object", *b.names["part"].values(), *b.names["subpart"].values()}))  # one batch, memoised
+    table = text_table(enc, library_names())
     views = len(b.cams)
     n_eval = cfg.lerf_frames or min(8, max(2, views // 4))
     eval_views = {b.cams[j].name for j in np.linspace(1, views - 1, n_eval).astype(int)}
@@ -257,7 +257,7 @@ def _write_views(d: Path, name: str, b: Built, cfg: SynthConfig, rng: np.random.
         n_elig, chosen, fake, recs = _pick_outliers(vm, b.classes, k, rng, cam.name)
         n_lmasks += n_elig
         outliers += recs
-        view = features(enc, outlier_texts(vm, chosen, fake), vm.maps, vm.counts, rng, cfg.feature_noise, cam.name)
+        view = features(table, enc.dim, outlier_texts(vm, chosen, fake), vm.maps, vm.counts, rng, cfg.feature_noise, cam.name)
         write_language_features(d / "source" / "language_features", view)
         if cam.name in eval_views:
             objs, lev = gtw.lerf_frame(ids, b.names, part_counts, cfg.lerf_min_area)
@@ -305,7 +305,14 @@ def scene_name(i: int) -> str:
     return f"scene_{i:03d}"
 
 
-def generate_dataset(out: str | Path, n_scenes: int = 1, size: str = "tiny", seed: int = 0, **overrides) -> Path:
+def _worker_init() -> None:
+    import numba
+
+    numba.set_num_threads(1)  # one process per core: no oversubscription
+
+
+def generate_dataset(out: str | Path, n_scenes: int = 1, size: str = "tiny", seed: int = 0, workers: int = 1,
+                     **overrides) -> Path:  # fmt: skip
     """Write ``n_scenes`` synthetic scenes and ``manifest.yaml`` under ``out``.
 
     Args:
@@ -313,6 +320,8 @@ def generate_dataset(out: str | Path, n_scenes: int = 1, size: str = "tiny", see
         n_scenes: number of scenes.
         size: ``tiny`` | ``small`` | ``medium`` | ``large``.
         seed: same seed, same bytes; another seed, other rooms.
+        workers: scenes generated in parallel processes (each loads the encoder once); the bytes
+            do not depend on it.
         **overrides: other :class:`SynthConfig` fields (``kind``, ``sh_degree``, ``floater_fraction``...).
 
     Returns:
@@ -322,8 +331,16 @@ def generate_dataset(out: str | Path, n_scenes: int = 1, size: str = "tiny", see
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     names = [scene_name(i) for i in range(int(n_scenes))]
-    for i, n in enumerate(names):
-        generate_scene(out, n, int(seed), i, cfg)
+    if workers > 1 and len(names) > 1:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        ctx = mp.get_context("spawn")  # torch and numba threads do not survive fork
+        with ProcessPoolExecutor(min(workers, len(names)), mp_context=ctx, initializer=_worker_init) as ex:
+            list(ex.map(generate_scene, [out] * len(names), names, [int(seed)] * len(names), range(len(names)), [cfg] * len(names)))
+    else:
+        for i, n in enumerate(names):
+            generate_scene(out, n, int(seed), i, cfg)
     conf = dataclasses.asdict(cfg)
     conf["n_objects"] = list(cfg.n_objects)
     manifest = {"dataset": DATASET, "format_version": 1, "size": size, "seed": int(seed), "kind": cfg.kind, "encoder": cfg.encoder,

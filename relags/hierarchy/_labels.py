@@ -27,6 +27,10 @@ def label_map(local: Int[np.ndarray, "H W"], n_masks: int, offset: int) -> Int[n
     return np.where(local >= 0, local + offset, offset + n_masks).astype(np.int32)
 
 
+_BLOCK = 256
+"""Gaussians per parallel work item of the labelling kernel."""
+
+
 @nb.njit(parallel=True, fastmath=True, cache=True)
 def _assign(trace, codes_t, idx, tau, out):  # pragma: no cover - compiled
     dc, k1 = codes_t.shape
@@ -51,8 +55,6 @@ def _assign(trace, codes_t, idx, tau, out):  # pragma: no cover - compiled
             if best < k1 - 1 and acc[best] > tau * np.sqrt(nrm2):
                 out[i] = best
 
-
-_BLOCK = 256
 
 
 def assign_labels(

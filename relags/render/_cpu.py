@@ -5,6 +5,10 @@ race-free. Per-Gaussian outputs are accumulated per (tile, Gaussian) PAIR — on
 tile lists — and reduced per Gaussian afterwards (parallel over Gaussians, through the CSR map
 Gaussian → its pairs), so no two threads ever write the same slot. The trace needs S·Dc floats per
 pair, so it is computed over chunks of tiles whose pair count keeps that buffer bounded.
+
+Gaussians are addressed by DEPTH RANK j (position in the depth order) inside the kernels: their data
+is packed in that order (:func:`pack`), tile lists hold ranks, and the caller maps ranks back to
+indices (``order[j]``).
 """
 
 from __future__ import annotations
@@ -174,7 +178,7 @@ def raster_tiles(
             m0, m1, m2 = packed[g, 2], packed[g, 3], packed[g, 4]
             m3, m4, m5 = packed[g, 5], packed[g, 6], packed[g, 7]
             m6, m7, m8 = packed[g, 8], packed[g, 9], packed[g, 10]
-            q = math.exp(-m0)  # 3DGS: ratio of successive first differences along a row
+            q = math.exp(-m0) if kind == KIND_3DGS else 0.0  # 3DGS: ratio of successive first differences
             u0, u1 = max(rect[g, 0], x0), min(rect[g, 1], x1 - 1)
             v0, v1 = max(rect[g, 2], y0), min(rect[g, 3], y1 - 1)
             mw = 0.0

@@ -239,7 +239,7 @@ def rasterize_torch(scene, camera, *, color=True, dominant=False, max_weight=Fal
         done[act] |= stopped
         gi = torch.where(g >= 0, g, torch.full_like(g, n))  # padding -> slot n
         if color:
-            col[act] += (w[..., None] * colors[g.clamp_min(0)][:, :, None, :]).sum(1)
+            col[act] += torch.bmm(w.transpose(1, 2), colors[g.clamp_min(0)])  # [A, P, 3]; padding has w = 0
         if dominant:
             m, idx = w.max(1)  # first maximal index along the depth order
             upd = m > bestw[act]

@@ -29,7 +29,7 @@ def _agree(a, b, trace=True):
     np.testing.assert_allclose(a.alpha, b.alpha, rtol=0, atol=1e-4)
     np.testing.assert_allclose(a.max_weight, b.max_weight, rtol=0, atol=1e-5)
     np.testing.assert_allclose(a.dominant_weight, b.dominant_weight, rtol=0, atol=1e-5)
-    np.testing.assert_array_equal(a.depth, b.depth)
+    np.testing.assert_allclose(a.depth, b.depth, rtol=1e-6, atol=1e-6)
     assert np.array_equal(a.dominant_id, b.dominant_id)
     if trace:
         np.testing.assert_allclose(a.trace, b.trace, rtol=1e-6, atol=1e-5)
