@@ -20,8 +20,13 @@ import argparse
 import json
 import os
 import shutil
+import sys
 import time
 from pathlib import Path
+
+# this file is called flows.py: keep its folder off sys.path so that `flows` is the package
+_HERE = Path(__file__).resolve().parent
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
 
 
 def _run(root: Path, out: Path, workers: int, scenes: int) -> dict:

@@ -183,6 +183,8 @@ def _to_arrow_column(values: pd.Series, col: Column, name: str) -> pa.Array:
         if pa.types.is_fixed_size_list(t):
             size = t.list_size
         else:
+            if col.vector and not present:  # no rows (an edgeless graph): the dimension is unknown
+                return pa.array([None] * len(rows), type=pa.list_(pa.float32()))
             size = present[0].size if present else 0
             if not col.vector:
                 return pa.array([None if r is None else r.tolist() for r in rows], type=pa.list_(t.value_type))
@@ -296,7 +298,7 @@ def _from_arrow(table: pa.Table) -> pd.DataFrame:
                 rows = [None if null else r for r, null in zip(rows, col.is_null().to_numpy(zero_copy_only=False))]
             out[name] = rows
         elif pa.types.is_list(t) and not pa.types.is_string(t.value_type):
-            out[name] = [np.asarray(v, np.float32) for v in col.to_pylist()]
+            out[name] = [None if v is None else np.asarray(v, np.float32) for v in col.to_pylist()]
         else:
             out[name] = col.to_pandas() if not pa.types.is_list(t) else col.to_pylist()
     return pd.DataFrame(out)
@@ -330,7 +332,7 @@ def check_schema(name: str, schema: pa.Schema, path: str | Path | None = None) -
                 raise ArtifactError(where, f"missing column {c.name!r}")
             continue
         t = schema.field(c.name).type
-        ok = t == c.type or (c.vector and pa.types.is_fixed_size_list(t) and t.value_type == pa.float32())
+        ok = t == c.type or (c.vector and (pa.types.is_fixed_size_list(t) or pa.types.is_list(t)) and t.value_type == pa.float32())
         if not ok:
             raise ArtifactError(where, f"column {c.name!r} has type {t}, expected {c.type}")
     extra = sorted(names - {c.name for c in SCHEMAS[name]})

@@ -180,3 +180,10 @@ def test_input_errors_survive_pickling_across_processes():
 
     e = pickle.loads(pickle.dumps(PlyError("scene.ply", "truncated   at byte 10")))
     assert type(e) is PlyError and str(e) == "scene.ply: truncated at byte 10" and e.path == "scene.ply"
+
+
+def test_an_edgeless_graph_writes_an_empty_edges_file_that_reads_back(tmp_path):
+    cols = {c.name: [] for c in A.SCHEMAS["edges"]}
+    A.write_artifact(tmp_path, "edges", pd.DataFrame(cols))
+    back = A.read_artifact(tmp_path, "edges")
+    assert len(back) == 0 and list(back.columns) == [c.name for c in A.SCHEMAS["edges"]]

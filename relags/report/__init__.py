@@ -60,6 +60,8 @@ def write_report(run_dir: str | Path) -> Path:
         sections.append(("Failures", failures[["dataset", "scene", "variant", "stage", "error", "reason"]]))
     tables_dir = run_dir / "tables"
     tables_dir.mkdir(parents=True, exist_ok=True)
+    for old in tables_dir.glob("*.csv"):  # tables of an earlier report of this run folder
+        old.unlink()
     for title, df in sections:
         df.to_csv(tables_dir / f"{_slug(title)}.csv", index=False)
     pngs = {

@@ -8,6 +8,7 @@ from __future__ import annotations
 import csv
 import filecmp
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -347,3 +348,13 @@ def test_bad_inputs_raise_one_line_errors(tmp_path):
         with pytest.raises(InputError) as e:
             SynthConfig(**bad)
         assert "\n" not in str(e.value)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not os.environ.get("RELAGS_SLOW"), reason="slow (two worker processes load the encoder): set RELAGS_SLOW=1")
+def test_parallel_workers_write_the_same_bytes_as_one_process(tmp_path):
+    a = generate_dataset(tmp_path / "one", 2, "tiny", 4)
+    b = generate_dataset(tmp_path / "two", 2, "tiny", 4, workers=2)
+    files = _files(a)
+    assert files == _files(b)
+    assert [f for f in files if not filecmp.cmp(a / f, b / f, shallow=False)] == []

@@ -46,3 +46,18 @@ def test_a_stage_task_retries_a_transient_error_but_not_bad_input(prefect_api, m
         return fut.state.is_completed()  # a plain bool: returning a Failed state would fail the flow
 
     assert one() == completed and len(seen) == calls
+
+
+def test_rasterising_stages_ask_dask_for_a_gpu_only_when_the_device_is_cuda(tiny_root, tmp_path):
+    import dask
+
+    from flows.benchmark import build_plan
+    from flows.scene_flow import _gpu_annotation
+
+    cpu = build_plan("synthetic", tiny_root, tmp_path).specs[0]
+    cuda = build_plan("synthetic", tiny_root, tmp_path / "c", overrides=("render.device=cuda",)).specs[0]
+    with _gpu_annotation(cuda, "hierarchy"):
+        assert dask.get_annotations() == {"resources": {"GPU": 1}}
+    for spec, stage in ((cuda, "graph"), (cuda, "evaluate"), (cpu, "prune")):
+        with _gpu_annotation(spec, stage):
+            assert "resources" not in dask.get_annotations()
