@@ -5,7 +5,8 @@
 Measures, on the same machine in the same run:
 
 - wall time of the benchmark flow with 1 worker and with 2 workers (fresh output folders, so
-  every stage runs; numba caches are warmed first so no run pays compilation);
+  every stage runs; numba caches are warmed first so no run pays compilation, and every worker
+  imports the stages and loads the text encoder before the flow starts, timed apart);
 - the speed-up 1 worker / 2 workers (target ≥ 1.8× on 2 cores);
 - the orchestration overhead of the 1-worker run: flow wall time minus the sum of the stage times
   (target < 5 % of the run or < 2 s per scene), and for 2 workers wall − Σ stages / 2.
@@ -31,19 +32,23 @@ sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
 
 def _run(root: Path, out: Path, workers: int, scenes: int) -> dict:
     from flows.benchmark import build_plan, run_benchmark_flow
-    from flows.runner import dask_cluster, task_runner
+    from flows.runner import dask_cluster, task_runner, warm_workers
 
     shutil.rmtree(out, ignore_errors=True)
     plan = build_plan("synthetic", root, out, run_id=f"w{workers}")
     t0 = time.perf_counter()
     with dask_cluster(workers=workers) as info:
         t_cluster = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        warm_workers(info)  # imports and the text encoder, in every worker at once (not a stage's cost)
+        t_warm = time.perf_counter() - t1
         s = run_benchmark_flow(plan, task_runner(info))
     ran = [r for r in s.records if r.action == "ran"]
     stage_sum = sum(r.seconds for r in ran)
     return {
         "workers": workers,
         "cluster_start_s": t_cluster,
+        "worker_warmup_s": t_warm,
         "wall_s": s.wall_s,
         "stage_sum_s": stage_sum,
         "overhead_s": s.wall_s - stage_sum / workers,

@@ -248,7 +248,8 @@ def collect_run(plan: BenchmarkPlan, records: Sequence[StageRecord], failures: S
             "n_specs": len(plan.specs),
             "n_failed": len(failures),
             "stages_ran": len(ran),
-            "stages_cached": len(records) - len(ran),
+            "stages_reused": sum(r.action == "reused" for r in records),
+            "stages_cached": sum(r.action == "cached" for r in records),
             "wall_s": wall_s,
             "stage_seconds": summary.stage_seconds,
             "overhead_s": wall_s - summary.stage_seconds,
@@ -375,8 +376,9 @@ def run_benchmark_flow(
 
 
 def summary_line(s: RunSummary) -> str:
-    ran = sum(r.action == "ran" for r in s.records)
-    text = f"{s.n_specs - s.n_failed}/{s.n_specs} scene runs complete, {ran} stages ran, {len(s.records) - ran} cached, {s.wall_s:.1f} s"
+    n = {a: sum(r.action == a for r in s.records) for a in ("ran", "reused", "cached")}
+    text = (f"{s.n_specs - s.n_failed}/{s.n_specs} scene runs complete, {n['ran']} stages ran, {n['reused']} reused from "
+            f"another variant, {n['cached']} cached, {s.wall_s:.1f} s")  # fmt: skip
     return text + (f"; {s.n_failed} failed (see {s.run_dir / 'failures.parquet'})" if s.n_failed else "")
 
 
@@ -417,7 +419,7 @@ def run_plan(
         export: also write each scene's annotations (the annotate flow).
     """
     from flows.progress import StageProgress
-    from flows.runner import dask_cluster, ensure_api_server, prefect_environment, task_runner
+    from flows.runner import dask_cluster, ensure_api_server, prefect_environment, task_runner, warm_workers
 
     say = echo or log.info
     total = sum(len(s.stages) + export for s in plan.specs)
@@ -430,6 +432,9 @@ def run_plan(
     with dask_cluster(workers, address, slurm, gpu=gpu) as info:
         _quiet()
         say(f"Dask dashboard: {info.dashboard or 'n/a'} (scheduler {info.address}, {info.workers or '?'} workers)")
+        if info.kind == "local":
+            cfgs = [s.config_obj() for s in plan.specs]
+            warm_workers(info, tuple(sorted({c.encoder.text for c in cfgs} | {c.encoder.predicate for c in cfgs})))
         with StageProgress(total, show_progress) as bar:
             return run_benchmark_flow(
                 plan,

@@ -184,3 +184,25 @@ def task_runner(info: ClusterInfo):
     from prefect_dask import DaskTaskRunner
 
     return DaskTaskRunner(address=info.address)
+
+
+def _warm(encoders: list[str]) -> None:
+    import relags.eval  # noqa: F401  (imports torch-free stage modules, numba caches load on first call)
+    import relags.graph  # noqa: F401
+    import relags.hierarchy  # noqa: F401
+    import relags.lift  # noqa: F401
+    import relags.pipeline  # noqa: F401
+    import relags.prune  # noqa: F401
+    from relags.encoders import get_encoder
+
+    for name in encoders:
+        get_encoder(name)
+
+
+def warm_workers(info: ClusterInfo, encoders: tuple[str, ...] = ("minilm",)) -> None:
+    """Import the stage modules and load the text encoders once in every worker, in parallel, so
+    that the first stage a worker runs does not pay for them."""
+    from distributed import Client
+
+    with Client(info.address, timeout=30) as c:
+        c.run(_warm, list(encoders))

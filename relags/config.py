@@ -61,7 +61,7 @@ class HierarchyConfig:
     cp_iterations: int = F(15, "Cut-pursuit iterations.")
     cp_dif_tol: float = F(1e-2, "Cut-pursuit convergence tolerance.")
     cp_split_damp: float = F(0.7, "Cut-pursuit split damping ratio.")
-    cp_threads: int = F(0, "Cut-pursuit threads (0 = numba's thread count).")
+    cp_threads: int = F(2, "Cut-pursuit threads. Its splits depend on the thread count, so it is fixed (not the machine's core count) to keep labels identical across machines and Dask workers; 0 = numba's thread count.")
     sh_viewpoint: tuple[float, float, float] = F((0.0, -1.0, 3.5), "Point from which SH colours are evaluated.")
     thres_connect: tuple[float, float, float] = F((0.9, 0.7, 0.7), "Region-growing thresholds of levels 1..3 (§3d).")
     merge_tau: float = F(0.85, "Cosine above which a traced Gaussian takes a mask label when merging.")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 
 import numba
+from threadpoolctl import threadpool_limits
 import numpy as np
 import scipy.sparse as sp
 from jaxtyping import Float, Int
@@ -147,20 +148,24 @@ def superpoints(
     coor = np.ones(dim, np.float32)
     coor[:3] = coord_weight
     nthreads = int(threads) if threads > 0 else numba.get_num_threads()
-    out = cp_d0_dist(
-        dim,
-        np.asfortranarray(Y.T.astype(np.float32)),
-        first_edge.astype(np.uint32),
-        adj.astype(np.uint32),
-        edge_weights=w_fs,
-        coor_weights=coor,
-        cp_dif_tol=dif_tol,
-        cp_it_max=iterations,
-        split_damp_ratio=split_damp,
-        min_comp_weight=float(min_comp),
-        verbose=False,
-        max_num_threads=nthreads,
-    )
+    # cut pursuit's parallel splitting gives different (equally valid) partitions for different
+    # OpenMP thread counts, and numba shares libgomp with it (numba.set_num_threads in a Dask worker
+    # lowers it). Pin the OpenMP count for this call so labels depend only on cfg.cp_threads.
+    with threadpool_limits(limits=nthreads, user_api="openmp"):
+        out = cp_d0_dist(
+            dim,
+            np.asfortranarray(Y.T.astype(np.float32)),
+            first_edge.astype(np.uint32),
+            adj.astype(np.uint32),
+            edge_weights=w_fs,
+            coor_weights=coor,
+            cp_dif_tol=dif_tol,
+            cp_it_max=iterations,
+            split_damp_ratio=split_damp,
+            min_comp_weight=float(min_comp),
+            verbose=False,
+            max_num_threads=nthreads,
+        )
     comp = split_disconnected(np.asarray(out[0]).astype(np.int64), edges, n)
     _, first, inv = np.unique(comp, return_index=True, return_inverse=True)
     rank = np.empty(first.size, np.int64)

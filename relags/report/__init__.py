@@ -85,7 +85,7 @@ def _header(info: dict, with_paper: bool) -> list[str]:
         f"- scenes: {len(info.get('scenes', []))}; variants: {', '.join(info.get('variants', {})) or 'default'}; "
         f"scene runs: {info.get('n_specs', 0)}, failed: {info.get('n_failed', 0)}",
         f"- wall time {info.get('wall_s', 0):.1f} s, summed stage time {info.get('stage_seconds', 0):.1f} s "
-        f"({info.get('stages_ran', 0)} stages ran, {info.get('stages_cached', 0)} cached); executor {info.get('executor', '?')}"
+        f"({info.get('stages_ran', 0)} stages ran, {info.get('stages_reused', 0)} reused from another variant, {info.get('stages_cached', 0)} cached); executor {info.get('executor', '?')}"
         + (f", {info['workers']} workers" if info.get("workers") else ""),
         "- values are fractions in [0, 1], means over scenes (NaN-aware)",
     ]

@@ -149,3 +149,33 @@ def test_an_empty_or_unsorted_keep_is_an_input_error(planted):
         build_hierarchy(scene, cams, views, keep=np.zeros(0, np.int64))
     with pytest.raises(InputError, match="sorted unique"):
         build_hierarchy(scene, cams, views, keep=np.array([3, 1]))
+
+
+def test_labels_do_not_depend_on_the_processes_thread_count():
+    # cut pursuit's splits depend on OpenMP's thread count, which numba (and a one-thread Dask
+    # worker) changes; build_hierarchy pins it to cfg.cp_threads, so both runs must agree.
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    here = Path(__file__).resolve().parent
+    code = (
+        f"import sys; sys.path[:0] = [{str(here)!r}, {str(here.parent)!r}]\n"
+        "import numpy as np\n"
+        "from _scenes import boxes_scene, planted_views, ring_cameras, unit\n"
+        "from relags.hierarchy import build_hierarchy\n"
+        "from relags.config import HierarchyConfig\n"
+        "s, box, face = boxes_scene([(-1.2, 0, 0), (1.2, 0, 0)], [(1, 1, 1), (1, 0.8, 1.2)],"
+        " [(0.9, 0.1, 0.1), (0.1, 0.8, 0.2)])\n"
+        "cams = ring_cameras(8); rng = np.random.default_rng(1)\n"
+        "cf, pf = unit(rng.normal(size=(2, 8))), unit(rng.normal(size=(12, 8)))\n"
+        "h = build_hierarchy(s, cams, planted_views(s, cams, box, face, cf, pf), HierarchyConfig())\n"
+        "sys.stdout.write(h.labels.tobytes().hex())\n"
+    )
+    import os
+
+    outs = []
+    for threads in ("1", "2"):
+        env = dict(os.environ, NUMBA_NUM_THREADS=threads)
+        outs.append(subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout)
+    assert outs[0] and outs[0] == outs[1]
