@@ -5,20 +5,8 @@ from __future__ import annotations
 import numpy as np
 from jaxtyping import Float
 
+from relags.render._sh import C0 as _C0, C1 as _C1, C2 as _C2, C3 as _C3  # one copy of the SH constants
 from relags.scene import GaussianScene
-
-_C0 = 0.28209479177387814
-_C1 = 0.4886025119029199
-_C2 = (1.0925484305920792, -1.0925484305920792, 0.31539156525252005, -1.0925484305920792, 0.5462742152960396)
-_C3 = (
-    -0.5900435899266435,
-    2.890611442640554,
-    -0.4570457994644658,
-    0.3731763325901154,
-    -0.4570457994644658,
-    1.445305721320277,
-    -0.5900435899266435,
-)
 
 
 def sh_basis(dirs: Float[np.ndarray, "N 3"], degree: int) -> Float[np.ndarray, "N K"]:
