@@ -1,6 +1,6 @@
 """Orchestration benchmark: the synthetic set on 1 and 2 Dask workers, and the flow overhead.
 
-    .venv/bin/python benchmarks/flows.py [--scenes 4] [--size tiny] [--workdir /tmp/relags-bench-flows]
+    .venv/bin/python benchmarks/flows.py [--scenes 4] [--size tiny] [--workdir /tmp/relags-bench-flows] [--root DATASET]
 
 Measures, on the same machine in the same run:
 
@@ -64,12 +64,13 @@ def main() -> None:
     ap.add_argument("--size", default="tiny")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workdir", type=Path, default=Path("/tmp/relags-bench-flows"))
+    ap.add_argument("--root", type=Path, default=None, help="An existing synthetic dataset (default: generated under --workdir).")
     args = ap.parse_args()
 
     from flows.runner import ensure_api_server, prefect_environment
 
     prefect_environment(args.workdir / "prefect_home")
-    root = args.workdir / f"data-{args.size}-{args.scenes}-{args.seed}"
+    root = args.root or args.workdir / f"data-{args.size}-{args.scenes}-{args.seed}"
     if not (root / "manifest.yaml").is_file():
         from relags.datasets.synthetic import generate_dataset
 

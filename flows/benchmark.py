@@ -288,16 +288,32 @@ def run_in_process(plan: BenchmarkPlan, force: bool = False, progress=None, expo
     return collect_run(plan, records, failures, time.perf_counter() - t0, {"executor": "in-process"})
 
 
-def _failure_of(spec: SceneSpec, futures) -> Failure | None:
-    for name, fut in zip((*spec.stages, "export"), futures):
+def _failure_of(spec: SceneSpec, parts) -> Failure | None:
+    """The failure of a (scene, variant) from its chain tasks' states (None when all completed)."""
+    from flows.tasks import StageFailed
+
+    for names, fut in parts:
         state = fut.state
         if state.is_completed():
             continue
         exc = fut.result(raise_on_failure=False) if state.is_failed() or state.is_crashed() else None
+        if isinstance(exc, StageFailed):
+            return Failure(spec.dataset, spec.scene, spec.variant, exc.stage, exc.error, exc.reason)
+        stage = _first_unfinished(spec, names)
         if isinstance(exc, BaseException):
-            return Failure(spec.dataset, spec.scene, spec.variant, name, type(exc).__name__, one_line(exc))
-        return Failure(spec.dataset, spec.scene, spec.variant, name, state.name, " ".join((state.message or state.name).split()))
+            return Failure(spec.dataset, spec.scene, spec.variant, stage, type(exc).__name__, one_line(exc))
+        return Failure(spec.dataset, spec.scene, spec.variant, stage, state.name, " ".join((state.message or state.name).split()))
     return None
+
+
+def _first_unfinished(spec: SceneSpec, names: Sequence[str]) -> str:
+    """The first of ``names`` that the scene's manifest does not record as done (a crashed or
+    retried-out task does not say which of its stages it was running)."""
+    man = A.read_manifest(spec.out) or {}
+    for n in names:
+        if n == "export" or man.get("stages", {}).get(n, {}).get("status") != "done":
+            return n
+    return names[0]
 
 
 def _producers(plan: BenchmarkPlan) -> dict[int, dict[str, int]]:
@@ -314,32 +330,61 @@ def _producers(plan: BenchmarkPlan) -> dict[int, dict[str, int]]:
     return out
 
 
+def plan_segments(plan: BenchmarkPlan, export: bool = False) -> tuple[dict[int, list[tuple[str, ...]]], dict[int, dict[int, list[tuple[int, int]]]]]:
+    """Split every (scene, variant) chain into as few tasks as its dependents allow.
+
+    A chain is cut after each stage that a later variant reuses (so that variant waits only for
+    that part); ``export`` joins the last segment.
+
+    Returns:
+        (spec index -> its segments, spec index -> {segment index: [(donor spec, donor segment)]}).
+    """
+    from flows.scene_flow import segments
+
+    producers = _producers(plan)
+    cuts: dict[int, set[str]] = {}
+    for deps in producers.values():
+        for st, j in deps.items():
+            cuts.setdefault(j, set()).add(st)
+    parts = {}
+    for i, spec in enumerate(plan.specs):
+        parts[i] = segments(spec.stages, cuts.get(i, set()))
+        if export:
+            parts[i][-1] = parts[i][-1] + ("export",)
+    waits: dict[int, dict[int, list[tuple[int, int]]]] = {}
+    for i, deps in producers.items():
+        where = {st: k for k, names in enumerate(parts[i]) for st in names}
+        for st, j in deps.items():
+            kj = next(k for k, names in enumerate(parts[j]) if st in names)
+            lst = waits.setdefault(i, {}).setdefault(where[st], [])
+            if (j, kj) not in lst:
+                lst.append((j, kj))
+    return parts, waits
+
+
 def _benchmark_body(plan: BenchmarkPlan, force: bool, progress, export: bool = False) -> tuple[list, list]:
     from prefect.futures import as_completed
 
     from flows.scene_flow import submit_scene
-    from flows.tasks import export_task
 
-    producers = _producers(plan)
+    parts, waits = plan_segments(plan, export)
     chains: dict[int, list] = {}
     for i, spec in enumerate(plan.specs):
-        after = {st: [chains[j][spec.stages.index(st)]] for st, j in producers.get(i, {}).items()}
-        chains[i] = submit_scene(spec, force, after)
-    if export:
-        for i, fs in chains.items():
-            fs.append(export_task.submit(plan.specs[i], wait_for=fs[-1:]))
-    owner = {id(f): i for i, fs in chains.items() for f in fs}
-    for fut in as_completed([f for fs in chains.values() for f in fs]):
+        after = {k: [chains[j][kj][1] for j, kj in deps] for k, deps in waits.get(i, {}).items()}
+        chains[i] = submit_scene(spec, force, parts[i], after)
+    owner = {id(f): (i, names) for i, fs in chains.items() for names, f in fs}
+    for fut in as_completed([f for fs in chains.values() for _, f in fs]):
         if progress:
-            progress(plan.specs[owner[id(fut)]], None, None, 1)
+            i, names = owner[id(fut)]
+            progress(plan.specs[i], names[-1], None, len(names))
     records, failures = [], list(plan.failures)
-    for i, futures in chains.items():
-        for f in futures:  # as_completed may yield before the final state has been reported
+    for i, parts_i in chains.items():
+        for _, f in parts_i:  # as_completed may yield before the final state has been reported
             f.wait()
-        fail = _failure_of(plan.specs[i], futures)
+        fail = _failure_of(plan.specs[i], parts_i)
         if fail:
             failures.append(fail)
-        records += [r for f in futures if f.state.is_completed() and isinstance(r := f.result(), StageRecord)]
+        records += [r for _, f in parts_i if f.state.is_completed() for r in f.result().records]
     return records, failures
 
 

@@ -1,9 +1,15 @@
-"""Prefect tasks: one per pipeline stage, each a thin wrapper over :func:`relags.pipeline.run_stage`.
+"""Prefect tasks over :func:`relags.pipeline.run_stage`.
 
-A task receives a :class:`SceneSpec` (paths and config overrides, never arrays), rebuilds the
-scene's context from disk, runs one stage (which loads its inputs from the artifacts of the
-stages before it, calls one library function and writes Parquet atomically) and returns the
-stage's small :class:`~relags.pipeline.StageRecord`. Only transient faults are retried.
+The flows submit :func:`chain_task`: one task per run of consecutive stages of one (scene,
+variant) (the whole chain unless another variant waits for one of its stages, see
+``flows.scene_flow.segments``). It receives a :class:`SceneSpec` (paths and config overrides,
+never arrays), builds the scene's context once and runs the stages in order through
+:func:`~relags.pipeline.run_stage`, so each stage is still cached, timed, written atomically and
+recorded (or failed) in the manifest on its own, while the orchestration pays one Prefect task
+(about 0.4 s on 2 cores) per chain instead of one per stage, and objects made by one stage stay
+in memory for the next. A failing stage raises :class:`StageFailed` naming it. :func:`stage_task`
+runs a single stage (``scene_flow``). Only transient faults are retried; a retried chain resumes
+at the stage that failed (the finished ones are cached).
 """
 
 from __future__ import annotations
@@ -100,6 +106,80 @@ def _run_name() -> str:
 
     p = task_run.parameters
     return f"{p['spec'].label}:{p['stage']}"
+
+
+class StageFailed(Exception):
+    """A chain task's stage raised a non-transient error: which stage, the error class, one line.
+
+    Raised instead of the original exception so that the flow records the stage that failed; the
+    original is its ``__cause__`` in the worker's log.
+    """
+
+    def __init__(self, stage: str, error: str, reason: str):
+        super().__init__(stage, error, reason)
+        self.stage, self.error, self.reason = stage, error, reason
+
+    def __str__(self) -> str:
+        return f"stage {self.stage}: {self.reason}"
+
+
+@dataclass(frozen=True)
+class ChainResult:
+    """What a chain task returns (small: no arrays).
+
+    Attributes:
+        records: one StageRecord per stage that ran, was cached or reused, in order.
+        exports: the annotation paths when the chain ended with ``export``.
+    """
+
+    records: tuple[StageRecord, ...]
+    exports: tuple[tuple[str, str], ...] = ()
+
+
+def run_chain(spec: SceneSpec, stages: tuple[str, ...], force: bool = False) -> ChainResult:
+    """Run ``stages`` (in order; ``export`` writes the annotations) of ``spec`` in this process.
+
+    Raises:
+        StageFailed: a stage raised a non-transient error (the manifest records it as failed).
+        Exception: a transient error, as raised (the caller may retry; finished stages are cached).
+    """
+    from relags.pipeline import export_annotations, one_line
+
+    ctx = spec.context()
+    records, exports = [], ()
+    for name in stages:
+        try:
+            if name == "export":
+                exports = tuple(sorted(export_annotations(ctx).items()))
+            else:
+                records.append(run_stage(ctx, name, force=force))
+        except Exception as e:
+            if is_transient(e):
+                raise
+            raise StageFailed(name, type(e).__name__, one_line(e)) from e
+    return ChainResult(tuple(records), exports)
+
+
+def _chain_run_name() -> str:
+    from prefect.runtime import task_run
+
+    p = task_run.parameters
+    st = p["stages"]
+    return f"{p['spec'].label}:{st[0]}" + (f"..{st[-1]}" if len(st) > 1 else "")
+
+
+@task(
+    name="relags-chain",
+    task_run_name=_chain_run_name,
+    cache_policy=NONE,
+    persist_result=False,
+    retries=2,
+    retry_delay_seconds=2,
+    retry_condition_fn=retry_if_transient,
+)
+def chain_task(spec: SceneSpec, stages: tuple[str, ...], force: bool = False) -> ChainResult:
+    """Run consecutive ``stages`` of ``spec``'s scene in one task (see :func:`run_chain`)."""
+    return run_chain(spec, stages, force)
 
 
 @task(

@@ -41,7 +41,9 @@ class SentenceTransformerEncoder:
     def __init__(self, model, name: str):
         self._model = model
         self.name = name
-        self.dim = int(model.get_sentence_embedding_dimension())
+        # sentence-transformers 6 renamed get_sentence_embedding_dimension (deprecated) to get_embedding_dimension
+        dim_of = getattr(model, "get_embedding_dimension", None) or model.get_sentence_embedding_dimension
+        self.dim = int(dim_of())
         self._memo: dict[str, np.ndarray] = {}
 
     def encode(self, texts: Sequence[str]) -> np.ndarray:
