@@ -333,10 +333,14 @@ def _encoder(ctx: StageContext, which: str = "text"):
 
 def _run_graph(ctx: StageContext) -> dict[str, pd.DataFrame]:
     from relags.graph import build_scene_graph
+    from relags.io import ImageViews
 
     extra = {}
     if ctx.cfg.graph.source == "llm":  # Set-of-Mark lifting renders the views and reads the images
-        extra = {"cameras": ctx.cameras(), "images": ctx.inputs.images, "llm_cfg": ctx.cfg.llm}
+        cams = ctx.cameras()
+        folder = ctx.inputs.images
+        images = ImageViews(folder, cams) if folder is not None and Path(folder).is_dir() else None  # else rendered RGB
+        extra = {"cameras": cams, "images": images, "llm_cfg": ctx.cfg.llm}
     sg = build_scene_graph(ctx.scene(), ctx.hierarchy(), ctx.lift(), ctx.cfg.graph, _encoder(ctx, "predicate"), **extra)
     ctx.memo["graph"] = sg
     clusters = ctx.frame("clusters").drop(columns=["obb_center", "obb_axes", "obb_half_extents"], errors="ignore")

@@ -23,6 +23,7 @@ from relags.io.cameras import (
 from relags.io.colmap import read_colmap, read_colmap_points, write_colmap_binary, write_colmap_text
 from relags.io.describe import describe
 from relags.io.gaussians import read_gaussians, write_gaussians
+from relags.io.images import ImageViews
 from relags.io.language import (
     LanguageFeatures,
     list_feature_names,
@@ -33,6 +34,7 @@ from relags.io.language import (
 from relags.io.points import PointCloud, read_points_ply, write_points_ply
 
 __all__ = [
+    "ImageViews",
     "read_gaussians",
     "write_gaussians",
     "read_cameras",
