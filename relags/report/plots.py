@@ -52,6 +52,7 @@ def per_scene_bars(metrics: pd.DataFrame, path: Path, variant: str = "default", 
     for ax in list(axes.flat)[len(keys) :]:
         ax.axis("off")
     fig.suptitle(f"Per-scene results ({variant})", fontsize=10)
+    fig.tight_layout(rect=(0, 0, 1, 0.97))  # rotated scene names must not run into the next row's titles
     return _save(fig, path)
 
 
