@@ -1,0 +1,113 @@
+"""Query quality on synthetic rooms (issue 7's two claims), with the shipped models.
+
+    .venv/bin/python benchmarks/queries.py [--scenes 3] [--size small] [--seed 0] [--workdir /tmp/relags-bench-queries]
+
+Generates the scenes (once), runs load → graph in-process with the default config, then prints:
+
+1. part-level queries (every part name of an object with ≥ 2 parts): the share where the selection
+   overlaps the part more than the whole object (IoU), and the mean part IoU — multi-hierarchy tree
+   search vs the top level alone (the reference measured in the same run);
+2. relation queries (the synthetic ScanNet++-style ⟨subject, predicate, object⟩ list): mean 3D IoU of
+   the returned subject with the GT subject — triplet search on the scene graph vs the concatenated
+   text "subject predicate object" by tree search — over all queries and over those whose subject
+   class occurs twice in the scene (``disambiguates``);
+3. the wall time per scene and the peak RSS.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import resource
+import time
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+
+
+def _iou(sel: np.ndarray, mask: np.ndarray, kept: np.ndarray) -> float:
+    a = np.zeros(kept.size, bool)
+    a[sel] = True
+    a &= kept
+    m = mask & kept
+    u = (a | m).sum()
+    return float((a & m).sum() / u) if u else float("nan")
+
+
+def _part_rows(sd: Path, art, enc, cfg, tree_search) -> list[tuple]:
+    parts, inst = np.load(sd / "gt" / "parts.npy"), np.load(sd / "gt" / "instances.npy")
+    names: dict[str, list] = {}
+    for o in json.loads((sd / "gt" / "scene.json").read_text())["objects"]:
+        if len(o["parts"]) >= 2:
+            for p in o["parts"]:
+                names.setdefault(p["name"], []).append((p["id"], o["id"]))
+    top = SimpleNamespace(labels=art.labels[-1:], parents=[], sizes=art.sizes[-1:])
+    kept = art.labels[0] >= 0
+    rows = []
+    for name, ids in sorted(names.items()):
+        gp, go = np.isin(parts, [i for i, _ in ids]), np.isin(inst, [o for _, o in ids])
+        t = enc.encode([name])[0]
+        rh, rt = tree_search(t, art.features, art, cfg), tree_search(t, art.features[-1:], top, cfg)
+        rows.append((_iou(rh.gaussians, gp, kept), _iou(rh.gaussians, go, kept), _iou(rt.gaussians, gp, kept), _iou(rt.gaussians, go, kept)))
+    return rows
+
+
+def _triplet_rows(sd: Path, art, enc, cfg, tree_search, triplet_search) -> list[tuple]:
+    qs = list(csv.DictReader(open(sd / "gt" / "scannetpp" / "queries.csv")))
+    lab = np.load(sd / "gt" / "scannetpp" / "query_labels.npy")
+    kept = art.labels[0] >= 0
+    rows = []
+    for i, q in enumerate(qs):
+        s, p, o = enc.encode([q["subject"], q["predicate"], q["object"]])
+        rt = triplet_search(s, p, o, art.features, art, art.edges, cfg)
+        rc = tree_search(enc.encode([f"{q['subject']} {q['predicate']} {q['object']}"])[0], art.features, art, cfg)
+        rows.append((int(q["disambiguates"]), _iou(rt.gaussians, lab[i] == 1, kept), _iou(rc.gaussians, lab[i] == 1, kept)))
+    return rows
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenes", type=int, default=3)
+    ap.add_argument("--size", default="small")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--workdir", type=Path, default=Path("/tmp/relags-bench-queries"))
+    args = ap.parse_args()
+
+    from relags.artifacts_read import load_scene_artifacts
+    from relags.config import RunConfig
+    from relags.datasets import synthetic as S
+    from relags.encoders import get_encoder
+    from relags.pipeline import process_scene
+    from relags.query import tree_search, triplet_search
+
+    root = args.workdir / f"{args.size}_{args.seed}_{args.scenes}"
+    if not (root / "manifest.yaml").is_file():
+        S.generate_dataset(root, n_scenes=args.scenes, size=args.size, seed=args.seed)
+    enc, cfg = get_encoder("minilm"), RunConfig()
+    parts, trips, secs = [], [], []
+    for ref in S.list_scenes(root):
+        out = args.workdir / "out" / root.name / ref.name
+        t0 = time.perf_counter()
+        process_scene(S.load_inputs(ref), cfg, out, evaluate=False)
+        secs.append(time.perf_counter() - t0)
+        art = load_scene_artifacts(out)
+        parts += _part_rows(root / ref.name, art, enc, cfg.query, tree_search)
+        trips += _triplet_rows(root / ref.name, art, enc, cfg.query, tree_search, triplet_search)
+    a, b = np.array(parts, float), np.array(trips, float)
+    two = b[:, 0] == 1
+    print(f"{args.scenes} {args.size} scenes (seed {args.seed}), pipeline {np.mean(secs):.1f} s per scene (cached runs are fast)")
+    print(f"part queries: {len(a)}")
+    print(f"  hierarchy (tree search): part selected {np.mean(a[:, 0] > a[:, 1]):.2f}, mean part IoU {np.nanmean(a[:, 0]):.3f}")
+    print(f"  top level only         : part selected {np.mean(a[:, 2] > a[:, 3]):.2f}, mean part IoU {np.nanmean(a[:, 2]):.3f}")
+    print(f"relation queries: {len(b)} ({int(two.sum())} with two instances of the subject class)")
+    print(f"  all        : triplet {np.nanmean(b[:, 1]):.3f} vs concatenated {np.nanmean(b[:, 2]):.3f} mean subject IoU")
+    if two.any():
+        print(f"  two-instance: triplet {np.nanmean(b[two, 1]):.3f} vs concatenated {np.nanmean(b[two, 2]):.3f};"
+              f" triplet better in {np.mean(b[two, 1] > b[two, 2]):.2f}, worse in {np.mean(b[two, 1] < b[two, 2]):.2f}")
+    print(f"peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
+
+
+if __name__ == "__main__":
+    main()
