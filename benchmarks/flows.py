@@ -1,6 +1,6 @@
 """Orchestration benchmark: the synthetic set on 1 and 2 Dask workers, and the flow overhead.
 
-    .venv/bin/python benchmarks/flows.py [--scenes 4] [--size tiny] [--workdir /tmp/relags-bench-flows] [--root DATASET]
+    .venv/bin/python benchmarks/flows.py [--scenes 4] [--size tiny] [--workdir /tmp/relags-bench-flows] [--root DATASET] [--set stage.field=value ...]
 
 Measures, on the same machine in the same run:
 
@@ -30,12 +30,12 @@ _HERE = Path(__file__).resolve().parent
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
 
 
-def _run(root: Path, out: Path, workers: int, scenes: int) -> dict:
+def _run(root: Path, out: Path, workers: int, scenes: int, overrides: tuple[str, ...] = ()) -> dict:
     from flows.benchmark import build_plan, run_benchmark_flow
     from flows.runner import dask_cluster, task_runner, warm_workers
 
     shutil.rmtree(out, ignore_errors=True)
-    plan = build_plan("synthetic", root, out, run_id=f"w{workers}")
+    plan = build_plan("synthetic", root, out, overrides=overrides, run_id=f"w{workers}")
     t0 = time.perf_counter()
     with dask_cluster(workers=workers) as info:
         t_cluster = time.perf_counter() - t0
@@ -64,6 +64,7 @@ def main() -> None:
     ap.add_argument("--size", default="tiny")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workdir", type=Path, default=Path("/tmp/relags-bench-flows"))
+    ap.add_argument("--set", dest="overrides", action="append", default=[], help="A stage.field=value config override (repeatable).")
     ap.add_argument("--root", type=Path, default=None, help="An existing synthetic dataset (default: generated under --workdir).")
     args = ap.parse_args()
 
@@ -85,15 +86,17 @@ def main() -> None:
     warm = args.workdir / "warm"
     shutil.rmtree(warm, ignore_errors=True)
     scenes = [r.name for r in __import__("relags.datasets.synthetic", fromlist=["x"]).list_scenes(root)]
-    run_in_process(build_plan("synthetic", root, warm, scenes[:1]))
+    ov = tuple(args.overrides)
+    run_in_process(build_plan("synthetic", root, warm, scenes[:1], overrides=ov))
 
-    one = _run(root, args.workdir / "out-1", 1, len(scenes))
-    two = _run(root, args.workdir / "out-2", 2, len(scenes))
+    one = _run(root, args.workdir / "out-1", 1, len(scenes), ov)
+    two = _run(root, args.workdir / "out-2", 2, len(scenes), ov)
     speedup = one["wall_s"] / two["wall_s"]
     frac = one["overhead_s"] / one["wall_s"]
     result = {
         "scenes": len(scenes),
         "size": args.size,
+        "overrides": list(ov),
         "cores": len(os.sched_getaffinity(0)),
         "loadavg_1min": os.getloadavg()[0],
         "prefect_api_start_s": t_api,

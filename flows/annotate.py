@@ -1,7 +1,7 @@
 """The annotate flow: hierarchy and scene graph for many scenes without ground truth, plus exports.
 
-Each scene runs load → prune → hierarchy → lift → graph as stage tasks (the same tasks as the
-benchmark) and then an export task writing ``<scene out>/annotations/relationships.json`` (the
+Each scene runs load → prune → hierarchy → lift → graph in a chain task (the same task as the
+benchmark) that ends with the export writing ``<scene out>/annotations/relationships.json`` (the
 predicted graph in the 3DSSG layout, with class and predicate scores) and ``levels.ply`` (the
 input Gaussians with ``level_1..L`` cluster labels), so the annotations feed other tools directly.
 Scene folders come from a dataset adapter or are given one by one.

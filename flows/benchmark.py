@@ -2,8 +2,9 @@
 
 A variant is a named list of ``--set`` overrides (``flows/variants.yaml``). Every (scene, variant)
 gets its own artifact folder (``<out>/<dataset>/<scene>/`` for ``default``, else
-``<out>/variants/<variant>/<dataset>/<scene>/``) and runs as a chain of stage tasks; chains fan
-out over the Dask workers. The flow collects the records, isolates failures (one row per failed
+``<out>/variants/<variant>/<dataset>/<scene>/``) and runs its stages in order in one chain task
+(cut in two only where another variant reuses a stage, :func:`plan_segments`); chains fan out
+over the Dask workers. The flow collects the records, isolates failures (one row per failed
 scene in ``failures.parquet`` with the stage and a one-line reason) and writes
 ``<out>/runs/<run_id>/``: ``metrics.parquet`` and ``timings.parquet`` over all scenes,
 ``failures.parquet`` and ``run.json``. The report is drawn from that folder (``relags report``).
@@ -333,8 +334,8 @@ def _producers(plan: BenchmarkPlan) -> dict[int, dict[str, int]]:
 def plan_segments(plan: BenchmarkPlan, export: bool = False) -> tuple[dict[int, list[tuple[str, ...]]], dict[int, dict[int, list[tuple[int, int]]]]]:
     """Split every (scene, variant) chain into as few tasks as its dependents allow.
 
-    A chain is cut after each stage that a later variant reuses (so that variant waits only for
-    that part); ``export`` joins the last segment.
+    A chain is cut after the last stage that each later variant reuses from it (so that variant
+    waits only for that part); ``export`` joins the last segment.
 
     Returns:
         (spec index -> its segments, spec index -> {segment index: [(donor spec, donor segment)]}).
@@ -342,21 +343,29 @@ def plan_segments(plan: BenchmarkPlan, export: bool = False) -> tuple[dict[int, 
     from flows.scene_flow import segments
 
     producers = _producers(plan)
-    cuts: dict[int, set[str]] = {}
-    for deps in producers.values():
+    # what spec i reuses from spec j is a prefix of j's chain (keys chain), so j is cut once per
+    # dependent, after the last stage that dependent reuses
+    by_donor: dict[int, dict[int, list[str]]] = {}
+    for i, deps in producers.items():
         for st, j in deps.items():
-            cuts.setdefault(j, set()).add(st)
+            by_donor.setdefault(i, {}).setdefault(j, []).append(st)
+    cuts: dict[int, set[str]] = {}
+    for i, donors in by_donor.items():
+        for j, sts in donors.items():
+            cuts.setdefault(j, set()).add(max(sts, key=plan.specs[j].stages.index))
     parts = {}
     for i, spec in enumerate(plan.specs):
         parts[i] = segments(spec.stages, cuts.get(i, set()))
         if export:
             parts[i][-1] = parts[i][-1] + ("export",)
     waits: dict[int, dict[int, list[tuple[int, int]]]] = {}
-    for i, deps in producers.items():
+    for i, donors in by_donor.items():
         where = {st: k for k, names in enumerate(parts[i]) for st in names}
-        for st, j in deps.items():
-            kj = next(k for k, names in enumerate(parts[j]) if st in names)
-            lst = waits.setdefault(i, {}).setdefault(where[st], [])
+        for j, sts in donors.items():
+            last = max(sts, key=plan.specs[j].stages.index)
+            kj = next(k for k, names in enumerate(parts[j]) if last in names)
+            ki = min(where[st] for st in sts)  # i's first segment that needs j's outputs
+            lst = waits.setdefault(i, {}).setdefault(ki, [])
             if (j, kj) not in lst:
                 lst.append((j, kj))
     return parts, waits

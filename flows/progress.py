@@ -1,4 +1,4 @@
-"""A rich progress bar over scenes × stages (one tick per finished stage task)."""
+"""A rich progress bar over scenes × stages (a finished chain task ticks once per stage it ran)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 class StageProgress:
     """``with StageProgress(total, enabled) as p: p.tick(spec, stage, action, n)``.
 
-    Shows the finished stage tasks out of scenes × stages and the last scene that moved; written to
+    Shows the finished stages out of scenes × stages and the last scene that moved; written to
     stderr so that stdout stays machine-readable. Disabled (a no-op) when ``enabled`` is false.
     """
 

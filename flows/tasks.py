@@ -7,8 +7,7 @@ never arrays), builds the scene's context once and runs the stages in order thro
 :func:`~relags.pipeline.run_stage`, so each stage is still cached, timed, written atomically and
 recorded (or failed) in the manifest on its own, while the orchestration pays one Prefect task
 (about 0.4 s on 2 cores) per chain instead of one per stage, and objects made by one stage stay
-in memory for the next. A failing stage raises :class:`StageFailed` naming it. :func:`stage_task`
-runs a single stage (``scene_flow``). Only transient faults are retried; a retried chain resumes
+in memory for the next. A failing stage raises :class:`StageFailed` naming it. Only transient faults are retried; a retried chain resumes
 at the stage that failed (the finished ones are cached).
 """
 
@@ -101,13 +100,6 @@ def retry_if_transient(task_obj, task_run, state) -> bool:
     return isinstance(exc, BaseException) and is_transient(exc)
 
 
-def _run_name() -> str:
-    from prefect.runtime import task_run
-
-    p = task_run.parameters
-    return f"{p['spec'].label}:{p['stage']}"
-
-
 class StageFailed(Exception):
     """A chain task's stage raised a non-transient error: which stage, the error class, one line.
 
@@ -180,33 +172,3 @@ def _chain_run_name() -> str:
 def chain_task(spec: SceneSpec, stages: tuple[str, ...], force: bool = False) -> ChainResult:
     """Run consecutive ``stages`` of ``spec``'s scene in one task (see :func:`run_chain`)."""
     return run_chain(spec, stages, force)
-
-
-@task(
-    name="relags-stage",
-    task_run_name=_run_name,
-    cache_policy=NONE,
-    persist_result=False,
-    retries=2,
-    retry_delay_seconds=2,
-    retry_condition_fn=retry_if_transient,
-)
-def stage_task(spec: SceneSpec, stage: str, force: bool = False) -> StageRecord:
-    """Run ``stage`` of ``spec``'s scene; cached stages return at once with action 'cached'."""
-    return run_stage(spec.context(), stage, force=force)
-
-
-@task(
-    name="relags-export",
-    task_run_name=lambda: f"{__import__('prefect.runtime', fromlist=['task_run']).task_run.parameters['spec'].label}:export",
-    cache_policy=NONE,
-    persist_result=False,
-    retries=2,
-    retry_delay_seconds=2,
-    retry_condition_fn=retry_if_transient,
-)
-def export_task(spec: SceneSpec) -> dict[str, str]:
-    """Write the scene's annotations (3DSSG relationships.json, levels.ply) from its artifacts."""
-    from relags.pipeline import export_annotations
-
-    return export_annotations(spec.context())

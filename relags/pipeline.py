@@ -4,8 +4,8 @@ A stage is a :class:`Stage` whose ``run(ctx)`` calls one library function and re
 artifact frames it produces. :func:`run_stage` wraps any stage with the cache check (outputs whose
 file metadata carry this stage's key are kept), timing and peak-memory measurement, the atomic
 Parquet writes and the manifest update. :func:`process_scene` runs every stage in-process; the
-flows in ``flows/`` run the same :func:`run_stage` once per Prefect task, so there is one copy of
-the stage code.
+flows in ``flows/`` run the same :func:`run_stage` for each stage of a (scene, variant) inside one
+Prefect task, so there is one copy of the stage code.
 
 Cache keys chain: a stage's key hashes its name, the config sections it reads and the keys of the
 stages before it (``load``'s key hashes the input files), so a change anywhere upstream reruns

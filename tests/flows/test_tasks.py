@@ -1,4 +1,4 @@
-"""Stage tasks: only transient faults are retried; bad input fails at once."""
+"""Chain tasks: only transient faults are retried; bad input fails at once, naming the stage."""
 
 from __future__ import annotations
 
@@ -18,36 +18,6 @@ def test_only_network_timeouts_and_busy_resources_count_as_transient():
     assert not T.is_transient(ValueError("bug"))
 
 
-@pytest.mark.parametrize(
-    ("error", "calls", "completed"),
-    [(TimeoutError("slow disk"), 2, True), (PlyError("scene.ply", "truncated"), 1, False)],
-)
-def test_a_stage_task_retries_a_transient_error_but_not_bad_input(prefect_api, monkeypatch, tiny_root, tmp_path, error, calls, completed):
-    from prefect import flow
-
-    from flows.benchmark import build_plan
-
-    seen = []
-
-    def flaky(ctx, name, force=False):
-        seen.append(name)
-        if len(seen) == 1:
-            raise error
-        return "done"
-
-    monkeypatch.setattr(T, "run_stage", flaky)
-    monkeypatch.setattr(T.stage_task, "retry_delay_seconds", 0)
-    spec = build_plan("synthetic", tiny_root, tmp_path, stages=("load",)).specs[0]
-
-    @flow
-    def one():
-        fut = T.stage_task.submit(spec, "load")
-        fut.wait()
-        return fut.state.is_completed()  # a plain bool: returning a Failed state would fail the flow
-
-    assert one() == completed and len(seen) == calls
-
-
 def test_rasterising_stages_ask_dask_for_a_gpu_only_when_the_device_is_cuda(tiny_root, tmp_path):
     import dask
 
@@ -61,3 +31,55 @@ def test_rasterising_stages_ask_dask_for_a_gpu_only_when_the_device_is_cuda(tiny
     for spec, stage in ((cuda, "graph"), (cuda, "evaluate"), (cpu, "prune")):
         with _gpu_annotation(spec, stage):
             assert "resources" not in dask.get_annotations()
+
+
+@pytest.mark.parametrize(
+    ("error", "calls", "completed"),
+    [(TimeoutError("slow disk"), 4, True), (PlyError("scene.ply", "truncated"), 2, False)],
+)
+def test_a_chain_task_names_the_stage_that_failed_and_retries_only_transient_errors(prefect_api, monkeypatch, tiny_root, tmp_path, error, calls, completed):
+    from prefect import flow
+
+    from flows.benchmark import build_plan
+
+    seen = []
+
+    def flaky(ctx, name, force=False):
+        seen.append(name)
+        if name == "prune" and seen.count("prune") == 1:
+            raise error
+        return name
+
+    monkeypatch.setattr(T, "run_stage", flaky)
+    monkeypatch.setattr(T.chain_task, "retry_delay_seconds", 0)
+    spec = build_plan("synthetic", tiny_root, tmp_path, stages=("load", "prune")).specs[0]
+
+    @flow
+    def one():
+        fut = T.chain_task.submit(spec, ("load", "prune"))
+        fut.wait()
+        exc = None if fut.state.is_completed() else fut.result(raise_on_failure=False)
+        return fut.state.is_completed(), exc
+
+    done, exc = one()
+    assert done == completed and len(seen) == calls
+    if completed:
+        assert seen == ["load", "prune", "load", "prune"]  # the retry reruns the chain (real stages would be cached)
+    else:
+        assert isinstance(exc, T.StageFailed) and (exc.stage, exc.error) == ("prune", "PlyError")
+        assert "scene.ply" in exc.reason and "\n" not in exc.reason
+
+
+def test_a_variant_chain_is_cut_only_where_another_variant_waits_for_it(tiny_root, tmp_path):
+    from flows.benchmark import build_plan, plan_segments
+    from tiny_synth import OVERRIDES, VARIANTS
+
+    plan = build_plan("synthetic", tiny_root, tmp_path, None, VARIANTS, overrides=OVERRIDES)
+    assert [s.variant for s in plan.specs] == ["default", "rofa_off"]
+    parts, waits = plan_segments(plan)
+    assert parts[0] == [("load", "prune", "hierarchy"), ("lift", "graph", "evaluate")]
+    assert parts[1] == [("load", "prune", "hierarchy", "lift", "graph", "evaluate")]
+    assert waits == {1: {0: [(0, 0)]}}  # rofa_off waits for default's load..hierarchy only
+    alone = build_plan("synthetic", tiny_root, tmp_path / "a", stages=("load", "prune", "hierarchy"))
+    parts, waits = plan_segments(alone, export=True)
+    assert parts == {0: [("load", "prune", "hierarchy", "export")]} and waits == {}
