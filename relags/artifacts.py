@@ -238,30 +238,19 @@ def write_artifact(
     Returns:
         The written path.
     """
-    table = to_table(name, df)
     info = {"artifact": name, **(dict(meta) if meta else {})}
-    table = table.replace_schema_metadata({META_KEY: json.dumps(info, sort_keys=True).encode()})
-    path = artifact_path(folder, name)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
-    try:
-        with open(tmp, "wb") as fh:
-            pq.write_table(table, fh, compression="zstd")
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    return path
+    return _write_table_atomic(to_table(name, df), artifact_path(folder, name), info)
 
 
 def copy_artifact(src_folder: str | Path, dst_folder: str | Path, name: str, meta: Mapping[str, Any]) -> Path:
     """Copy ``src_folder/<name>.parquet`` to ``dst_folder`` atomically, with new ``relags`` metadata."""
     table = pq.read_table(artifact_path(src_folder, name))
-    info = {"artifact": name, **dict(meta)}
+    return _write_table_atomic(table, artifact_path(dst_folder, name), {"artifact": name, **dict(meta)})
+
+
+def _write_table_atomic(table: pa.Table, path: Path, info: Mapping[str, Any]) -> Path:
+    """Write ``table`` with ``info`` as its ``relags`` metadata: temporary file, fsync, rename."""
     table = table.replace_schema_metadata({META_KEY: json.dumps(info, sort_keys=True).encode()})
-    path = artifact_path(dst_folder, name)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
     try:
