@@ -16,11 +16,19 @@ class InputError(Exception):
     def __init__(self, path: str | Path | None, problem: str):
         self.path = None if path is None else str(path)
         self.problem = " ".join(str(problem).split())  # always one line
-        super().__init__(self.problem if self.path is None else f"{self.path}: {self.problem}")
+        super().__init__(self.problem if self.path is None else f"{_one_line(self.path)}: {self.problem}")
 
     def __reduce__(self):
         # picklable with its two arguments: errors cross process boundaries (Dask workers, Prefect)
         return (self.__class__, (self.path, self.problem))
+
+
+def _one_line(path: str) -> str:
+    """``path`` with line breaks and other control characters escaped (a file name taken from a
+    manifest or CSV may hold them; the message must stay one line)."""
+    if path.isprintable():
+        return path
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in path)
 
 
 class PlyError(InputError):

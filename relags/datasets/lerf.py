@@ -5,7 +5,6 @@ GT: ``<root>/label/<scene>/frame_*.json`` (labelme style), one per evaluation fr
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
@@ -13,6 +12,7 @@ from typing import Sequence
 from relags.datasets._layout import dataset_yaml, scene_paths, scene_refs
 from relags.datasets.base import SceneInputs, SceneRef, safe_join
 from relags.errors import DatasetError
+from relags.io._json import as_float, as_int, brief, load_json
 
 NAME = "lerf"
 
@@ -47,31 +47,26 @@ class LerfFrame:
 
 
 def _frame(path: Path) -> LerfFrame:
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except OSError as e:
-        raise DatasetError(path, f"cannot read: {e.strerror}") from None
-    except ValueError as e:
-        raise DatasetError(path, f"not valid JSON: {e}") from None
+    data = load_json(path, DatasetError)
     info = data.get("info") if isinstance(data, dict) else None
     if not isinstance(info, dict) or not isinstance(data.get("objects"), list):
         raise DatasetError(path, "expected a labelme frame with 'info' and an 'objects' list")
-    try:
-        w, h = int(info["width"]), int(info["height"])
-    except (KeyError, TypeError, ValueError):
-        raise DatasetError(path, "info needs integer 'width' and 'height'") from None
+    w, h = as_int(info.get("width"), 1, 2**31 - 1), as_int(info.get("height"), 1, 2**31 - 1)
+    if w is None or h is None:
+        raise DatasetError(path, "info needs positive integer 'width' and 'height'")
     objs = []
     for i, o in enumerate(data["objects"]):
         seg = o.get("segmentation") if isinstance(o, dict) else None
         if not isinstance(o, dict) or not isinstance(o.get("category"), str) or not isinstance(seg, list):
             raise DatasetError(path, f"object {i}: needs a 'category' string and a 'segmentation' polygon")
-        try:
-            poly = [(float(x), float(y)) for x, y in seg]
-        except (TypeError, ValueError):
-            raise DatasetError(path, f"object {i}: segmentation must be a list of [x, y] points") from None
+        poly = [(as_float(p[0]), as_float(p[1])) if isinstance(p, list) and len(p) == 2 else (None, None) for p in seg]
+        if any(x is None or y is None for x, y in poly):
+            raise DatasetError(path, f"object {i}: segmentation must be a list of [x, y] points with finite numbers")
         objs.append({"category": o["category"], "segmentation": poly})
-    name = Path(str(info.get("name", path.stem))).stem
-    return LerfFrame(name, w, h, tuple(objs))
+    name = info.get("name", path.stem)
+    if not isinstance(name, str):
+        raise DatasetError(path, f"info 'name' must be a string, got {brief(name)}")
+    return LerfFrame(Path(name).stem, w, h, tuple(objs))
 
 
 def load_lerf_frames(inputs: SceneInputs) -> list[LerfFrame]:

@@ -63,10 +63,9 @@ def load_scannet_gt(inputs: SceneInputs) -> ScanNetGT:
         return ScanNetGT(pc.xyz, np.asarray(pc.props["label"], np.int64))
     if "gaussian_labels" in inputs.gt:
         path = Path(inputs.gt["gaussian_labels"])
-        try:
-            lab = np.load(path, allow_pickle=False)
-        except (OSError, ValueError) as e:
-            raise DatasetError(path, f"cannot read per-Gaussian labels: {e}") from None
+        from relags.io._npy import load_npy
+
+        lab = load_npy(path, DatasetError)
         if lab.ndim != 1 or not np.issubdtype(lab.dtype, np.integer):
             raise DatasetError(path, f"expected (N,) integer labels, got {lab.dtype} {lab.shape}")
         return ScanNetGT(None, lab.astype(np.int64))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
@@ -12,6 +13,7 @@ import numpy as np
 from relags.datasets._layout import dataset_yaml, require_file, scene_paths, scene_refs
 from relags.datasets.base import SceneInputs, SceneRef, safe_join
 from relags.errors import DatasetError, InputError
+from relags.io._npy import load_npy
 
 NAME = "scannetpp"
 COLUMNS = ("query_id", "subject", "predicate", "object")
@@ -57,21 +59,39 @@ def _read_rows(path: Path, scene: str) -> list[dict]:
             missing = [c for c in COLUMNS if c not in names]
             if missing:
                 raise DatasetError(path, f"query CSV lacks columns {missing}")
-            rows = [{**r, "query_id": r.get("query_id", r.get("id"))} for r in reader]
+            rows = []
+            for r in reader:
+                r = {**r, "query_id": r.get("query_id", r.get("id"))}
+                short = [c for c in COLUMNS if not isinstance(r.get(c), str)]
+                if short:
+                    raise DatasetError(path, f"query CSV line {reader.line_num}: no value for {', '.join(short)}")
+                rows.append(r)
+    except FileNotFoundError:
+        raise DatasetError(path, "file does not exist") from None
     except OSError as e:
-        raise DatasetError(path, f"cannot read: {e.strerror}") from None
+        raise DatasetError(path, f"cannot read: {e.strerror or e}") from None
+    except UnicodeDecodeError as e:
+        raise DatasetError(path, f"not UTF-8 text (byte {e.start})") from None
+    except csv.Error as e:
+        raise DatasetError(path, f"malformed CSV: {e}") from None
     if any("scene" in r for r in rows):
         rows = [r for r in rows if r.get("scene") == scene]
     return rows
 
 
-def _read_labels(path: Path, n: int | None) -> np.ndarray:
-    try:
-        lab = np.load(path, allow_pickle=False) if path.suffix == ".npy" else np.loadtxt(path, dtype=np.int64, ndmin=1)
-    except FileNotFoundError:
-        raise DatasetError(path, "query label file not found") from None
-    except (OSError, ValueError) as e:
-        raise DatasetError(path, f"cannot read query labels: {e}") from None
+def _read_labels(path: Path, n: int | None, source: str = "") -> np.ndarray:
+    if not path.is_file():
+        raise DatasetError(path, "query label file not found" + (f" ({source})" if source else ""))
+    if path.suffix == ".npy":
+        lab = load_npy(path, DatasetError)
+    else:
+        try:
+            with warnings.catch_warnings():  # an empty file warns; the count check below names the problem
+                warnings.simplefilter("ignore", UserWarning)
+                lab = np.loadtxt(path, dtype=np.int64, ndmin=1)
+        except (OSError, ValueError, OverflowError) as e:
+            why = str(e).splitlines()[0] if str(e) else type(e).__name__
+            raise DatasetError(path, f"cannot read query labels: {why[:200]}") from None
     lab = np.asarray(lab)
     if lab.ndim != 1 or not np.issubdtype(lab.dtype, np.integer):
         raise DatasetError(path, f"expected one integer per vertex, got {lab.dtype} {lab.shape}")
@@ -81,10 +101,7 @@ def _read_labels(path: Path, n: int | None) -> np.ndarray:
 
 
 def _label_matrix(path: Path, n_rows: int, n: int | None) -> np.ndarray:
-    try:
-        lab = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as e:
-        raise DatasetError(path, f"cannot read query labels: {e}") from None
+    lab = load_npy(path, DatasetError)
     if lab.ndim != 2 or lab.shape[0] != n_rows or not np.issubdtype(lab.dtype, np.integer):
         msg = f"expected ({n_rows}, N) integer labels (one row per query), got {lab.dtype} {lab.shape}"
         raise DatasetError(path, msg)
@@ -110,11 +127,18 @@ def load_queries(inputs: SceneInputs, n_vertices: int | None = None) -> list[Rel
     for r in rows:
         qid = str(r["query_id"]).strip()
         if r.get("label_file"):
-            lp = safe_join(Path(path).parent, r["label_file"])
+            try:
+                lp = safe_join(Path(path).parent, r["label_file"])
+            except (DatasetError, ValueError):  # ValueError: a NUL byte in the name
+                msg = f"query {qid!r}: label_file {r['label_file']!r} leads outside {path.parent}"
+                raise DatasetError(path, msg) from None
         else:
-            cand = [folder / f"{qid}.txt", folder / f"{qid}.npy"]
+            try:  # the id comes from the CSV: it must not lead out of the label folder
+                cand = [safe_join(folder, f"{qid}.txt"), safe_join(folder, f"{qid}.npy")]
+            except (DatasetError, ValueError):  # ValueError: a NUL byte in the id
+                raise DatasetError(path, f"query id {qid!r} does not name a file inside {folder}") from None
             lp = next((c for c in cand if c.is_file()), cand[0])
-        labels = _read_labels(lp, n_vertices)
+        labels = _read_labels(lp, n_vertices, f"query {qid!r} of {path.name}")
         out.append(RelationQuery(qid, r["subject"].strip(), r["predicate"].strip(), r["object"].strip(), labels))
     return out
 

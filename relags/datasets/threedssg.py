@@ -6,7 +6,6 @@ by :func:`list_scenes` and resolved to scan ids.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
@@ -17,6 +16,7 @@ import pandas as pd
 from relags.datasets._layout import dataset_yaml, require_file, scene_paths, scene_refs
 from relags.datasets.base import SceneInputs, SceneRef, safe_join
 from relags.errors import DatasetError, InputError
+from relags.io._json import as_int, brief, load_json
 
 NAME = "3dssg"
 
@@ -72,12 +72,7 @@ class ThreeDSSGGT:
 
 
 def _load_json(path: Path):
-    try:
-        return json.loads(Path(path).read_text(encoding="utf-8"))
-    except OSError as e:
-        raise DatasetError(path, f"cannot read: {e.strerror}") from None
-    except ValueError as e:
-        raise DatasetError(path, f"not valid JSON: {e}") from None
+    return load_json(path, DatasetError)
 
 
 def _scan_entry(path: Path, data, scan: str, key: str) -> dict:
@@ -94,6 +89,17 @@ def _scan_entry(path: Path, data, scan: str, key: str) -> dict:
     raise DatasetError(path, f"scan {scan} not found")
 
 
+def _int_field(v) -> int | None:
+    """An object id or predicate id: a JSON integer (or an integer-valued string, as 3DSSG
+    writes ids) in the int64 range."""
+    if isinstance(v, str):
+        v = v.strip()
+        if not v.lstrip("-").isdigit() or len(v) > 19:
+            return None
+        v = int(v)
+    return as_int(v)
+
+
 def load_3dssg_gt(inputs: SceneInputs, n_predicates: int = 27) -> ThreeDSSGGT:
     """Read one scan's objects, relationships and instance-labelled vertices."""
     from relags.datasets.vocab import classes160
@@ -106,19 +112,20 @@ def load_3dssg_gt(inputs: SceneInputs, n_predicates: int = 27) -> ThreeDSSGGT:
     index = {c.lower(): i for i, c in enumerate(classes160())}
     rows = []
     for o in objs:
-        try:
-            oid, lab = int(o["id"]), str(o["label"])
-        except (KeyError, TypeError, ValueError):
-            raise DatasetError(op, f"scan {scan}: object entry without an integer 'id' and a 'label': {o!r}") from None
+        oid = _int_field(o.get("id")) if isinstance(o, dict) else None
+        lab = o.get("label") if isinstance(o, dict) else None
+        if oid is None or not isinstance(lab, str):
+            msg = f"scan {scan}: object entry without an integer 'id' and a 'label' string: {brief(o)}"
+            raise DatasetError(op, msg)
         rows.append((oid, lab, index.get(lab.strip().lower(), -1)))
     objects = pd.DataFrame(rows, columns=["id", "label", "class_index"])
+    objects = objects.astype({"id": np.int64, "class_index": np.int64})  # int64 also when there are no rows
     rr = []
     for r in rels:
-        try:
-            s, d, p = int(r[0]), int(r[1]), int(r[2])
-        except (IndexError, TypeError, ValueError):
-            msg = f"scan {scan}: relationship must be [subject, object, predicate_id, name], got {r!r}"
-            raise DatasetError(rp, msg) from None
+        s, d, p = (_int_field(r[k]) for k in range(3)) if isinstance(r, list) and len(r) >= 3 else (None,) * 3
+        if s is None or d is None or p is None:
+            msg = f"scan {scan}: relationship must be [subject, object, predicate_id, name], got {brief(r)}"
+            raise DatasetError(rp, msg)
         if not 0 <= p < n_predicates:
             raise DatasetError(rp, f"scan {scan}: predicate id {p} outside 0..{n_predicates - 1}")
         rr.append((s, d, p))

@@ -8,7 +8,6 @@ byte size must be computable); elements after it (e.g. mesh faces) are ignored.
 
 from __future__ import annotations
 
-import itertools
 import logging
 from dataclasses import dataclass
 from pathlib import Path
@@ -172,6 +171,8 @@ def read_element(path: str | Path, name: str = "vertex") -> tuple[np.ndarray, Pl
     if idx is None:
         raise PlyError(path, f"PLY file has no '{name}' element")
     el = hdr.elements[idx]
+    if not el.props:  # zero bytes per item: any count would "fit" the file
+        raise PlyError(path, f"PLY element '{name}' declares no properties")
     if el.has_lists:
         bad = next(n for n, t in el.props if t is None)
         raise PlyError(path, f"PLY element '{name}' has a list property {bad!r}; only scalar properties are supported")
@@ -224,15 +225,29 @@ def _read_ascii(path: Path, hdr: PlyHeader, idx: int) -> np.ndarray:
             "truncated or corrupt",
         )
     with open(path, "rb") as f:
+        # Locate the element's lines without keeping them (a list of short lines would take ~20x
+        # the file's size), then parse them in one streaming np.loadtxt call.
         f.seek(hdr.header_bytes)
-        lines = list(itertools.islice(f, skip, skip + el.count))
-    if len(lines) < el.count:
-        raise PlyError(path, f"PLY file ended after {len(lines)} of {el.count} {el.name} lines: truncated")
-    try:
-        # Every PLY scalar type (at most 32-bit integers) is exact in float64.
-        table = np.loadtxt(lines, dtype=np.float64, ndmin=2, comments=None) if el.count else np.empty((0, nprop))
-    except ValueError as e:
-        raise PlyError(path, f"ASCII {el.name} data is malformed: {str(e).split(';')[0]}") from None
+        for i in range(skip):
+            if not f.readline():
+                msg = f"PLY file ended after {i} of the {skip} ASCII lines before {el.name!r}: truncated"
+                raise PlyError(path, msg)
+        start = f.tell()
+        for i in range(el.count):
+            line = f.readline()
+            if not line:
+                raise PlyError(path, f"PLY file ended after {i} of {el.count} {el.name} lines: truncated")
+            if not line.strip():
+                raise PlyError(path, f"ASCII {el.name} line {i} is blank")
+        f.seek(start)
+        try:
+            # Every PLY scalar type (at most 32-bit integers) is exact in float64.
+            table = (np.loadtxt(f, dtype=np.float64, ndmin=2, comments=None, max_rows=el.count)
+                     if el.count else np.empty((0, nprop)))  # fmt: skip
+        except ValueError as e:
+            raise PlyError(path, f"ASCII {el.name} data is malformed: {str(e).split(';')[0]}") from None
+    if table.shape[0] != el.count:
+        raise PlyError(path, f"ASCII {el.name} data has {table.shape[0]} rows of the {el.count} declared")
     if table.shape[1] != nprop:
         raise PlyError(path, f"ASCII {el.name} lines have {table.shape[1]} values, expected {nprop}")
     out = np.empty(el.count, dtype=el.dtype("="))
@@ -244,7 +259,8 @@ def _read_ascii(path: Path, hdr: PlyHeader, idx: int) -> np.ndarray:
             if not ok.all():
                 i = int(np.argmin(ok))
                 raise PlyError(path, f"ASCII {el.name} property {n!r} has a value that is not a valid {t} (line {i})")
-        out[n] = col
+        with np.errstate(over="ignore", invalid="ignore"):  # past float32 -> inf; the readers' finiteness checks
+            out[n] = col
     return out
 
 

@@ -24,6 +24,7 @@ import numpy as np
 
 from relags.errors import CameraError
 from relags.io._atomic import atomic_write
+from relags.io._json import as_float, brief, load_json
 from relags.io.colmap import image_stem, read_colmap
 from relags.scene import Camera
 
@@ -33,20 +34,13 @@ _FLIP_YZ = np.diag([1.0, -1.0, -1.0, 1.0])
 
 
 def _load_json(path: Path) -> Any:
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise CameraError(path, "file does not exist") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise CameraError(path, f"cannot read: {e}") from None
-    except json.JSONDecodeError as e:
-        raise CameraError(path, f"not valid JSON: {e.msg} at line {e.lineno} column {e.colno}") from None
+    return load_json(path, CameraError)
 
 
 def _matrix(path: Path, where: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
     try:
         a = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError, RecursionError):
         raise CameraError(path, f"{where}: expected a {shape} array of numbers") from None
     if a.shape != shape:
         raise CameraError(path, f"{where}: expected shape {shape}, got {a.shape}")
@@ -59,9 +53,11 @@ def _number(path: Path, where: str, entry: dict, key: str, positive: bool = True
     if key not in entry:
         raise CameraError(path, f"{where}: missing field {key!r}")
     v = entry[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or (positive and v <= 0):
-        raise CameraError(path, f"{where}: field {key!r} must be a {'positive ' if positive else ''}number, got {v!r}")
-    return float(v)
+    f = as_float(v)
+    if f is None or (positive and f <= 0):
+        got = repr(brief(v)) if isinstance(v, str) else brief(v)
+        raise CameraError(path, f"{where}: field {key!r} must be a {'positive ' if positive else ''}number, got {got}")
+    return f
 
 
 def _rigid(path: Path, where: str, R: np.ndarray) -> None:
@@ -91,9 +87,11 @@ def read_cameras_json(path: str | Path) -> list[Camera]:
     for i, e in enumerate(data):
         if not isinstance(e, dict):
             raise CameraError(path, f"camera {i}: expected an object, got {type(e).__name__}")
-        where = f"camera {i} ({e.get('img_name', '?')})"
+        where = f"camera {i} ({brief(e.get('img_name', '?'))})"
         if "img_name" not in e:
             raise CameraError(path, f"{where}: missing field 'img_name'")
+        if not isinstance(e["img_name"], (str, int)) or isinstance(e["img_name"], bool):
+            raise CameraError(path, f"{where}: field 'img_name' must be a string")
         w, h = _number(path, where, e, "width"), _number(path, where, e, "height")
         fx, fy = _number(path, where, e, "fx"), _number(path, where, e, "fy")
         for key in ("position", "rotation"):
@@ -148,6 +146,12 @@ def _intrinsic(path: Path, where: str, frame: dict, top: dict, key: str) -> floa
     return None
 
 
+def _focal(size: float, angle: float) -> float:
+    """Focal length of a field of view ``angle`` over ``size`` pixels (NaN when tan is 0)."""
+    t = math.tan(0.5 * angle)
+    return 0.5 * size / t if t != 0 else math.nan
+
+
 def read_transforms_json(path: str | Path) -> list[Camera]:
     """Read a nerfstudio / instant-ngp ``transforms.json`` (frame order kept).
 
@@ -168,9 +172,11 @@ def read_transforms_json(path: str | Path) -> list[Camera]:
     for i, fr in enumerate(data["frames"]):
         if not isinstance(fr, dict):
             raise CameraError(path, f"frame {i}: expected an object")
-        where = f"frame {i} ({fr.get('file_path', '?')})"
+        where = f"frame {i} ({brief(fr.get('file_path', '?'))})"
         if "file_path" not in fr:
             raise CameraError(path, f"frame {i}: missing field 'file_path'")
+        if not isinstance(fr["file_path"], str):
+            raise CameraError(path, f"frame {i}: field 'file_path' must be a string, got {brief(fr['file_path'])}")
         if "transform_matrix" not in fr:
             raise CameraError(path, f"{where}: missing field 'transform_matrix'")
         tm = fr["transform_matrix"]
@@ -186,11 +192,16 @@ def read_transforms_json(path: str | Path) -> list[Camera]:
             ang = _intrinsic(path, where, fr, data, "camera_angle_x")
             if ang is None:
                 raise CameraError(path, f"{where}: missing field 'fl_x' (or 'camera_angle_x')")
-            fx = 0.5 * w / math.tan(0.5 * ang)
+            fx = _focal(w, ang)
         fy = _intrinsic(path, where, fr, data, "fl_y")
         if fy is None:
             ang_y = _intrinsic(path, where, fr, data, "camera_angle_y")
-            fy = fx if ang_y is None else 0.5 * h / math.tan(0.5 * ang_y)
+            fy = fx if ang_y is None else _focal(h, ang_y)
+        if w != int(w) or h != int(h):
+            raise CameraError(path, f"{where}: 'w' and 'h' must be integers")
+        if not (math.isfinite(fx) and fx > 0 and math.isfinite(fy) and fy > 0):
+            raise CameraError(path, f"{where}: focal lengths must be positive (fl_x {fx:.6g}, fl_y {fy:.6g}; "
+                                    "camera_angle_x/y must lie in (0, pi))")  # fmt: skip
         cx = _intrinsic(path, where, fr, data, "cx")
         cy = _intrinsic(path, where, fr, data, "cy")
         cx, cy = (w / 2.0 if cx is None else cx), (h / 2.0 if cy is None else cy)

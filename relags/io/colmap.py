@@ -14,6 +14,7 @@ import logging
 import mmap
 import os
 import struct
+from array import array
 from pathlib import Path
 from typing import Sequence
 
@@ -96,6 +97,9 @@ def _intrinsics(path: Path, cam_id: int, model: str, params: Sequence[float], wa
         dist = p[4:]
     else:
         raise CameraError(path, f"camera {cam_id}: unsupported camera model {model} (only pinhole-like models)")
+    if not all(np.isfinite(p)) or not (fx > 0 and fy > 0):
+        msg = f"camera {cam_id}: intrinsics must be finite with positive focal lengths, got {model} {p}"
+        raise CameraError(path, msg)
     if any(d != 0.0 for d in dist) and model not in warned:
         warned.add(model)
         log.warning("%s: camera model %s read as a pinhole; its lens distortion is ignored", path, model)
@@ -104,15 +108,15 @@ def _intrinsics(path: Path, cam_id: int, model: str, params: Sequence[float], wa
 
 def _camera(path: Path, iid: int, q, t, K, wh, name: str) -> Camera:
     qn = np.asarray(q, np.float64)
-    if not np.all(np.isfinite(qn)) or np.linalg.norm(qn) == 0:
-        raise CameraError(path, f"image {iid} ({name}): invalid quaternion {list(qn)}")
+    big = np.abs(qn).max() if np.all(np.isfinite(qn)) else np.nan
+    if not big > 0:
+        raise CameraError(path, f"image {iid} ({name}): invalid quaternion {[float(v) for v in qn]}")
+    qn = qn / big  # the norm of very large or tiny components would overflow or underflow
     if not np.all(np.isfinite(np.asarray(t, np.float64))):
         raise CameraError(path, f"image {iid} ({name}): non-finite translation")
     vm = np.eye(4)
     vm[:3, :3] = qvec_to_rotmat(qn)
     vm[:3, 3] = np.asarray(t, np.float64)
-    if wh[0] <= 0 or wh[1] <= 0 or not np.all(np.isfinite(K)):
-        raise CameraError(path, f"image {iid} ({name}): invalid camera size {wh[0]}x{wh[1]} or intrinsics")
     return Camera(viewmat=vm, K=K, width=int(wh[0]), height=int(wh[1]), name=image_stem(name))
 
 
@@ -145,8 +149,14 @@ def _read_cameras_txt(path: Path) -> dict[int, tuple[str, list[float], tuple[int
         if len(params) != MODEL_IDS[model][1]:
             need = MODEL_IDS[model][1]
             raise CameraError(path, f"camera {cid}: model {model} needs {need} parameters, got {len(params)}")
+        _check_size(path, cid, w, h)
         cams[cid] = (model, params, (w, h))
     return cams
+
+
+def _check_size(path: Path, cid: int, w: int, h: int) -> None:
+    if not (0 < w < 2**31 and 0 < h < 2**31):
+        raise CameraError(path, f"camera {cid}: invalid image size {w}x{h}")
 
 
 def _read_images_txt(path: Path) -> list[tuple[int, list[float], list[float], int, str]]:
@@ -173,24 +183,43 @@ def _read_images_txt(path: Path) -> list[tuple[int, list[float], list[float], in
 
 
 def _read_points_txt(path: Path) -> PointCloud:
-    rows = []
-    for ln in _data_lines(path):
-        tok = ln.split()
-        if not tok:
-            continue
-        if len(tok) < 8:
-            raise CameraError(path, f"malformed point line {ln.strip()[:60]!r}: expected at least 8 fields")
-        rows.append(tok[:8])
-    a = np.array(rows, dtype=object).reshape(len(rows), 8) if rows else np.empty((0, 8), object)
+    # Line by line into compact arrays: a list of token strings would take ~30x the file's size.
+    ids, xyz, rgb, err = array("q"), array("d"), array("q"), array("d")
     try:
-        xyz = a[:, 1:4].astype(np.float64)
-        rgb = a[:, 4:7].astype(np.int64)
-        ids = a[:, 0].astype(np.int64)
-        err = a[:, 7].astype(np.float64)
-    except ValueError:
-        raise CameraError(path, "a point line has a non-numeric field") from None
-    return PointCloud(xyz=xyz.reshape(-1, 3), colors=rgb.reshape(-1, 3).clip(0, 255).astype(np.uint8),
-                      props={"point3D_id": ids, "error": err})  # fmt: skip
+        with open(path, encoding="utf-8") as fh:
+            for ln in fh:
+                tok = ln.split(maxsplit=8)
+                if not tok or tok[0].startswith("#"):
+                    continue
+                if len(tok) < 8:
+                    raise CameraError(path, f"malformed point line {ln.strip()[:60]!r}: expected at least 8 fields")
+                try:
+                    i, x, y, z, r, g, b, e = int(tok[0]), *map(float, tok[1:4]), *map(int, tok[4:7]), float(tok[7])
+                    ids.append(i)
+                    rgb.extend((r, g, b))
+                except (ValueError, OverflowError):
+                    msg = f"point line {ln.strip()[:60]!r} has a non-numeric or out-of-range field"
+                    raise CameraError(path, msg) from None
+                xyz.extend((x, y, z))
+                err.append(e)
+    except FileNotFoundError:
+        raise CameraError(path, "file does not exist") from None
+    except UnicodeDecodeError as e:
+        raise CameraError(path, f"cannot read as text: not UTF-8 (byte {e.start})") from None
+    except OSError as e:
+        raise CameraError(path, f"cannot read: {e.strerror or e}") from None
+    xyz_a = np.frombuffer(xyz, np.float64).reshape(-1, 3).copy()
+    _finite_points(path, xyz_a)
+    colors = np.frombuffer(rgb, np.int64).reshape(-1, 3).clip(0, 255).astype(np.uint8)
+    props = {"point3D_id": np.frombuffer(ids, np.int64).copy(), "error": np.frombuffer(err, np.float64).copy()}
+    return PointCloud(xyz=xyz_a, colors=colors, props=props)
+
+
+def _finite_points(path: Path, xyz: np.ndarray) -> None:
+    bad = ~np.isfinite(xyz).all(axis=1)
+    if bad.any():
+        first = int(np.argmax(bad))
+        raise CameraError(path, f"{int(bad.sum())} points have NaN/inf positions (first at point {first})")
 
 
 # --------------------------------------------------------------------------------------- binary
@@ -248,6 +277,7 @@ def _read_cameras_bin(path: Path) -> dict[int, tuple[str, list[float], tuple[int
         if mid not in MODELS:
             raise CameraError(path, f"camera {cid}: unknown camera model id {mid}")
         model, n = MODELS[mid]
+        _check_size(path, cid, w, h)
         cams[cid] = (model, list(r.take("d" * n)), (w, h))
     return cams
 
@@ -273,8 +303,11 @@ def _read_points_bin(path: Path) -> PointCloud:
     err = np.empty(n)
     for i in range(n):
         pid, x, y, z, cr, cg, cb, e, tl = r.take("Q3d3BdQ")
+        if pid >= 2**63:
+            raise CameraError(path, f"point {i}: id {pid} is past the int64 range: corrupt")
         ids[i], xyz[i], rgb[i], err[i] = pid, (x, y, z), (cr, cg, cb), e
         r.skip(tl, 8, "track")
+    _finite_points(path, xyz)
     return PointCloud(xyz=xyz, colors=rgb, props={"point3D_id": ids, "error": err})
 
 
@@ -309,6 +342,8 @@ def read_colmap(folder: str | Path) -> list[Camera]:
     ext, cpath, ipath = _model_files(folder)
     cams = _read_cameras_bin(cpath) if ext == "bin" else _read_cameras_txt(cpath)
     images = _read_images_bin(ipath) if ext == "bin" else _read_images_txt(ipath)
+    if not images:
+        raise CameraError(ipath, "COLMAP model registers no images")
     warned: set = set()
     out = []
     for iid, q, t, cid, name in sorted(images, key=lambda im: im[0]):

@@ -30,7 +30,7 @@ from relags.scene import GaussianScene
 
 log = logging.getLogger(__name__)
 
-_F_REST = re.compile(r"f_rest_(\d+)$")
+_F_REST = re.compile(r"f_rest_(0|[1-9][0-9]*)$")  # canonical decimal only: "f_rest_01" is another property
 
 
 @dataclass(frozen=True, eq=False)
@@ -82,8 +82,10 @@ def _columns(data: np.ndarray, names: list[str]) -> np.ndarray:
     """(len(names), N) float32 stack of structured-array fields (one contiguous row per field:
     filling rows is several times faster than filling the columns of an (N, P) table)."""
     out = np.empty((len(names), data.shape[0]), np.float32)
-    for j, n in enumerate(names):
-        out[j] = data[n]
+    # doubles past the float32 range become inf, signalling NaNs warn when cast: _require_finite names both
+    with np.errstate(over="ignore", invalid="ignore"):
+        for j, n in enumerate(names):
+            out[j] = data[n]
     return out
 
 

@@ -15,6 +15,7 @@ import numpy as np
 
 from relags.errors import FeatureError
 from relags.io._atomic import atomic_write_many
+from relags.io._npy import load_npy
 from relags.scene import ViewLanguage
 
 log = logging.getLogger(__name__)
@@ -27,17 +28,12 @@ def feature_paths(folder: str | Path, name: str) -> tuple[Path, Path]:
 
 
 def _load(path: Path, mmap: bool = False) -> np.ndarray:
-    try:
-        return np.load(path, allow_pickle=False, mmap_mode="r" if mmap else None)
-    except FileNotFoundError:
-        raise FeatureError(path, "file does not exist") from None
-    except (ValueError, OSError, EOFError) as e:
-        why = str(e).splitlines()[0] if str(e) else type(e).__name__
-        raise FeatureError(path, f"not a valid .npy array: {why}") from None
+    return load_npy(path, FeatureError, mmap=mmap)
 
 
-def _validate(sp: Path, fp: Path, seg: np.ndarray, feats: np.ndarray, size: tuple[int, int] | None) -> np.ndarray:
-    """Checks one view; returns the (4, H, W) int32 map."""
+def _validate(sp: Path, fp: Path, seg: np.ndarray, feats: np.ndarray,
+              size: tuple[int, int] | None) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """Checks one view; returns the (4, H, W) int32 maps and the (M, D) float32 features."""
     if seg.ndim != 3 or seg.shape[0] != 4:
         raise FeatureError(sp, f"expected segmentation maps (4, H, W), got {seg.shape}")
     if feats.ndim != 2 or feats.dtype.kind != "f":
@@ -55,9 +51,11 @@ def _validate(sp: Path, fp: Path, seg: np.ndarray, feats: np.ndarray, size: tupl
         raise FeatureError(sp, f"segmentation index {lo} is below -1 (the 'no mask' value)")
     if hi >= feats.shape[0]:
         raise FeatureError(sp, f"segmentation index {hi} exceeds the {feats.shape[0]} feature rows of {fp.name}")
-    if not np.all(np.isfinite(feats)):
-        raise FeatureError(fp, "features hold NaN/inf values")
-    return seg.astype(np.int32)
+    with np.errstate(over="ignore", invalid="ignore"):  # past float32 -> inf, signalling NaNs: checked below
+        feats32 = np.ascontiguousarray(feats, dtype=np.float32)
+    if not np.all(np.isfinite(feats32)):
+        raise FeatureError(fp, "features hold NaN/inf values (or values past the float32 range)")
+    return seg.astype(np.int32), feats32
 
 
 def load_view(folder: str | Path, name: str, size: tuple[int, int] | None = None) -> ViewLanguage:
@@ -74,8 +72,8 @@ def load_view(folder: str | Path, name: str, size: tuple[int, int] | None = None
     """
     sp, fp = feature_paths(folder, name)
     seg, feats = _load(sp), _load(fp)
-    seg32 = _validate(sp, fp, seg, feats, size)
-    return ViewLanguage(seg=seg32, features=np.ascontiguousarray(feats, dtype=np.float32), name=name)
+    seg32, feats32 = _validate(sp, fp, seg, feats, size)
+    return ViewLanguage(seg=seg32, features=feats32, name=name)
 
 
 class LanguageFeatures(Sequence):

@@ -63,7 +63,8 @@ def read_points_ply(path: str | Path) -> PointCloud:
     missing = [n for n in ("x", "y", "z") if n not in names]
     if missing:
         raise PlyError(path, f"point cloud is missing required properties {', '.join(missing)}")
-    xyz = np.stack([data["x"], data["y"], data["z"]], axis=1).astype(np.float64)
+    with np.errstate(invalid="ignore"):  # casting a signalling NaN warns; the check below names it
+        xyz = np.stack([data["x"], data["y"], data["z"]], axis=1).astype(np.float64)
     bad = ~np.isfinite(xyz).all(axis=1)
     if bad.any():
         first = int(np.argmax(bad))
@@ -73,7 +74,10 @@ def read_points_ply(path: str | Path) -> PointCloud:
     if all(n in names for n in rgb):
         colors = np.stack([data[n] for n in rgb], axis=1)
         if colors.dtype != np.uint8:
-            if colors.dtype.kind == "f" and np.nanmax(colors, initial=0) <= 1.0:
+            if colors.dtype.kind == "f" and not np.isfinite(colors).all():
+                first = int(np.argmax(~np.isfinite(colors).all(axis=1)))
+                raise PlyError(path, f"colour properties red/green/blue have NaN/inf values (first at vertex {first})")
+            if colors.dtype.kind == "f" and np.max(colors, initial=0) <= 1.0:
                 colors = colors * 255.0
             colors = np.clip(np.rint(colors), 0, 255).astype(np.uint8)
     used = {"x", "y", "z", *(rgb if colors is not None else ())}
