@@ -4,6 +4,8 @@
     NUMBA_NUM_THREADS=2 .venv/bin/python benchmarks/hierarchy.py --root /tmp/syn_medium    # an existing dataset
     NUMBA_NUM_THREADS=2 .venv/bin/python benchmarks/hierarchy.py --root DIR --views 20     # reduced: first 20 views
     NUMBA_NUM_THREADS=2 .venv/bin/python benchmarks/hierarchy.py --cpu-parts 200000 --views 50   # no rasteriser
+    NUMBA_NUM_THREADS=2 .venv/bin/python benchmarks/hierarchy.py --cpu-parts 1000000 --views 200 \
+        --compare-old /tmp/old_hierarchy --scaling     # the target size; previous code in the same run
 
 Steps: load, prune (MWP, one max-weight pass per view), point features + 6-D KNN, the single traced
 pass per view (all three SAM levels + visibility + edge votes), cut-pursuit superpoints, level
@@ -51,10 +53,12 @@ class _Steps:
         from relags.pipeline import PeakMemory
 
         with PeakMemory() as mem:
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             out = fn()
-            dt = time.perf_counter() - t
-        self.rows.append({"step": name, "seconds": round(dt, 3), "peak_rss_mb": round(mem.peak_mb, 1), **info})
+            dt, dc = time.perf_counter() - t, time.process_time() - c
+        # CPU seconds (all threads) help read wall times taken on a loaded machine.
+        self.rows.append({"step": name, "seconds": round(dt, 3), "cpu_seconds": round(dc, 3),
+                          "peak_rss_mb": round(mem.peak_mb, 1), **info})
         logging.getLogger("bench").info("%-16s %8.2f s  %8.1f MiB", name, dt, mem.peak_mb)
         return out
 
@@ -139,22 +143,48 @@ def bench_scene(scene_dir: Path, n_views: int | None) -> dict:
     }
 
 
-def bench_cpu_parts(n: int, n_views: int, cells=(12, 8, 4), seed: int = 0) -> dict:
+def _load_old(snapshot: Path) -> dict:
+    """The previous implementation's modules from a scratch copy of relags/hierarchy (outside the
+    repository), for same-run comparisons: {'labels', 'reweight', 'knn', 'superpoints'}."""
+    import importlib.util
+
+    mods = {}
+    for name, fname in (("labels", "_labels.py"), ("reweight", "reweight.py"), ("knn", "knn.py"),
+                        ("superpoints", "superpoints.py")):
+        spec = importlib.util.spec_from_file_location(f"_old_hierarchy_{name}", snapshot / fname)
+        m = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(m)
+        mods[name] = m
+    return mods
+
+
+def bench_cpu_parts(n: int, n_views: int, cells=(12, 8, 4), seed: int = 0, old_dir: Path | None = None,
+                    old_views: int = 6) -> dict:
     """The hierarchy's non-rasterising steps at scale, on a random room-like cloud with planted
-    per-view traces (no rasteriser involved): labels from traces, edge votes, superpoints, merging
-    and ROFA. The traces mix each Gaussian's planted mask code with noise; 40 % of the Gaussians are
-    reached per view."""
+    per-view traces (no rasteriser involved): KNN graphs, labels from traces, edge votes,
+    superpoints, merging and ROFA. The traces mix each Gaussian's planted mask code with noise
+    (10 % wrong codes, 30 % mixed with a second code); two such trace templates per level are
+    made once and alternate over the views (the benchmark's own arrays, 2 × 3 × N × 80 bytes,
+    count in its peak RSS); a disc of radius 4.5 (64 % of the floor) is reached per view.
+
+    With ``old_dir`` (a scratch copy of the previous relags/hierarchy), the previous code is
+    timed in the same run on the same inputs: KNN, edge weights, and labels + votes on the first
+    ``old_views`` views; results are compared for identity.
+    """
     from relags.config import HierarchyConfig, LiftConfig
-    from relags.hierarchy import Hierarchy, compute_superpoints
-    from relags.hierarchy._labels import assign_labels, random_codes
-    from relags.hierarchy._views import ViewLabels, _compact
+    from relags.hierarchy import Hierarchy
+    from relags.hierarchy._labels import random_codes
+    from relags.hierarchy._views import ViewLabels, _compact, labelled_gaussians
     from relags.hierarchy.knn import knn_graph_6d, knn_points
     from relags.hierarchy.merge import merge_levels
     from relags.hierarchy.reweight import EdgeVotes, reweight_distances
+    from relags.hierarchy.superpoints import cut_pursuit_features, edge_weights, join_isolated, superpoints
     from relags.lift import rofa, view_record
     from relags.scene import GaussianScene
 
     cfg, lcfg = HierarchyConfig(), LiftConfig()
+    old = _load_old(old_dir) if old_dir else None
+    compare: dict = {}
     rng = np.random.default_rng(seed)
     st = _Steps()
     means = rng.uniform(0, 10, (n, 3)).astype(np.float32)
@@ -165,47 +195,121 @@ def bench_cpu_parts(n: int, n_views: int, cells=(12, 8, 4), seed: int = 0) -> di
     normals = np.tile(np.array([0, 0, 1.0], np.float32), (n, 1))
     scene = GaussianScene(means, np.full((n, 3), 0.02, np.float32), np.tile(np.float32([1, 0, 0, 0]), (n, 1)),
                           np.full(n, 0.9, np.float32), ((rgb - 0.5) / 0.28209479)[:, None, :])  # fmt: skip
-    graph = st.run("knn", lambda: knn_graph_6d(means, rgb, cfg.knn_k, cfg.knn_color_weight, cfg.knn_radius))
+    T = time.perf_counter
+
+    def timed(fn):
+        t = T()
+        out = fn()
+        return out, T() - t
+
+    graph = st.run("knn_6d", lambda: knn_graph_6d(means, rgb, cfg.knn_k, cfg.knn_color_weight, cfg.knn_radius))
+    nbr = st.run("knn_3d_adjacency", lambda: knn_points(means, cfg.adj_knn).index)
+    if old:
+        g_old, t_old = timed(lambda: old["knn"].knn_graph_6d(means, rgb, cfg.knn_k, cfg.knn_color_weight,
+                                                              cfg.knn_radius))
+        nbr_old, t_old3 = timed(lambda: old["knn"].knn_points(means, cfg.adj_knn).index)
+        compare["knn_6d"] = {"old_s": round(t_old, 2), "new_s": st.rows[-2]["seconds"],
+                             "identical": bool(np.array_equal(g_old.index, graph.index)
+                                               and np.array_equal(g_old.sqdist, graph.sqdist))}
+        compare["knn_3d_adjacency"] = {"old_s": round(t_old3, 2), "new_s": st.rows[-1]["seconds"],
+                                       "identical": bool(np.array_equal(nbr_old, nbr))}
+        del g_old, nbr_old
     votes = EdgeVotes(graph)
+    votes_old = old["reweight"].EdgeVotes(graph) if old else None
+
+    def planted_trace(t, li):
+        k = int(cell[li].max()) + 1
+        codes = random_codes(k, cfg.code_dim, 0, t, li)
+        noisy = np.where(rng.random(n) < 0.1, rng.integers(0, k + 1, n), cell[li])
+        trace = codes[noisy] + (rng.normal(size=(n, cfg.code_dim)) * (0.3 / np.sqrt(cfg.code_dim))).astype(np.float32)
+        mix = np.flatnonzero(rng.random(n) < 0.3)
+        trace[mix] += codes[rng.integers(0, k + 1, mix.size)] * rng.uniform(0.5, 1.0, (mix.size, 1)).astype(np.float32)
+        return codes, trace
+
     idx = [[] for _ in range(3)]
     lab = [[] for _ in range(3)]
     nm = [[] for _ in range(3)]
     vis = []
     feats = []
-
-    lib_time = [0.0]
+    # Two planted trace templates per level (their codes are those of views 0 and 1), reused by
+    # alternate views: the planted traces cost nothing per view, the library still scores every
+    # reached Gaussian of every view against all codes.
+    templates = [[planted_trace(t, li) for li in range(3)] for t in range(2)]
+    lib_time = [0.0, 0.0]  # wall, CPU
+    old_time = [0.0, 0.0]  # old, new on the compared views
+    mism = [0, 0]
 
     def trace_all():
         for v in range(n_views):
             c = rng.uniform(0, 10, 2)
-            reached = np.linalg.norm(means[:, :2] - c, axis=1) < 4.5
+            reached_b = np.linalg.norm(means[:, :2] - c, axis=1) < 4.5
+            reached = np.flatnonzero(reached_b).astype(np.int32)
             depth = rng.uniform(1, 8, n).astype(np.float32)
             vf = []
             for li in range(3):
                 k = int(cell[li].max()) + 1
-                codes = random_codes(k, cfg.code_dim, 0, v, li)
-                noisy = np.where(rng.random(n) < 0.1, rng.integers(0, k + 1, n), cell[li])
-                noise = rng.normal(size=(n, cfg.code_dim)).astype(np.float32) / np.sqrt(cfg.code_dim)
-                trace = codes[noisy] + 0.3 * noise
-                t = time.perf_counter()
-                lv = assign_labels(trace, codes, reached, cfg.merge_tau)
+                codes, trace = templates[v % 2][li]
+                t, tc = T(), time.process_time()
+                sel, lv = labelled_gaussians(trace, codes, reached, cfg.merge_tau)
                 if li == 0:
-                    votes.add_view(lv, reached, depth)
-                lib_time[0] += time.perf_counter() - t
-                sel = np.flatnonzero(lv >= 0).astype(np.int32)
+                    votes.add_labelled(sel, lv, depth)
+                dt = T() - t
+                lib_time[0] += dt
+                lib_time[1] += time.process_time() - tc
+                if old and v < old_views:
+                    t = T()
+                    lv_old = old["labels"].assign_labels(trace, codes, reached_b, cfg.merge_tau)
+                    if li == 0:
+                        votes_old.add_view(lv_old, reached_b, depth)
+                    old_time[0] += T() - t
+                    old_time[1] += dt
+                    dense = np.full(n, -1, np.int32)
+                    dense[sel] = lv
+                    mism[0] += int((dense != lv_old).sum())
+                    mism[1] += int(reached.size)
                 idx[li].append(sel)
-                lab[li].append(_compact(lv[sel]))
+                lab[li].append(_compact(lv))
                 nm[li].append(k)
                 vf.append(rng.normal(size=(k, 16)).astype(np.float32))
-            vis.append(np.packbits(reached))
+            vis.append(np.packbits(reached_b))
             feats.append(vf)
+            if old and v == old_views - 1:
+                compare["votes_identical_after_compared_views"] = bool(
+                    np.array_equal(votes.neg, votes_old.neg) and np.array_equal(votes.pos, votes_old.pos))
 
     st.run("labels_votes", trace_all)
     st.rows[-1]["seconds"] = round(lib_time[0], 3)  # the library calls only, not the planted traces
+    st.rows[-1]["cpu_seconds"] = round(lib_time[1], 3)
+    st.rows[-1]["s_per_view"] = round(lib_time[0] / n_views, 4)
+    if old:
+        compare["labels_votes"] = {"views": min(old_views, n_views), "old_s": round(old_time[0], 3),
+                                   "new_s": round(old_time[1], 3), "label_mismatches": mism[0],
+                                   "decisions": mism[1]}
     cache = ViewLabels(n, tuple(str(v) for v in range(n_views)), idx, lab, nm, vis, 1e-4, 0.85)
     d2 = reweight_distances(graph.sqdist, votes.neg, votes.pos)
-    sp = st.run("superpoints", lambda: compute_superpoints(scene, rgb, normals, graph, d2, cfg))
-    nbr = knn_points(means, cfg.adj_knn).index
+
+    def sp_step():
+        sub = {}
+        (edges, w, de), sub["edge_weights"] = timed(lambda: edge_weights(graph, d2, cfg.cp_edge_scale))
+        pts = np.concatenate([means, cfg.knn_color_weight * rgb], axis=1).astype(np.float64)
+        (edges, w), sub["join_isolated"] = timed(lambda: join_isolated(edges, w, pts, n, de))
+        Y = cut_pursuit_features(means, rgb, normals)
+        sp, sub["cut_pursuit"] = timed(lambda: superpoints(
+            Y, edges, w, cfg.cp_coord_weight, cfg.cp_min_comp, cfg.cp_iterations, cfg.cp_dif_tol,
+            cfg.cp_split_damp, cfg.cp_threads))
+        st.sub = {k: round(v, 2) for k, v in sub.items()}
+        return sp
+
+    sp = st.run("superpoints", sp_step)
+    st.rows[-1]["parts"] = st.sub
+    if old:
+        (e_o, w_o, d_o), t_o = timed(lambda: old["superpoints"].edge_weights(graph, d2, cfg.cp_edge_scale))
+        e_n, w_n, d_n = edge_weights(graph, d2, cfg.cp_edge_scale)
+        compare["edge_weights"] = {"old_s": round(t_o, 2), "new_s": st.sub["edge_weights"],
+                                   "identical": bool(np.array_equal(e_o, e_n) and np.array_equal(w_o, w_n)
+                                                     and np.array_equal(d_o, d_n))}
+        del e_o, w_o, d_o, e_n, w_n, d_n
+    del d2
     levels, _ = st.run("merge", lambda: merge_levels(sp, nbr, cache, cfg.thres_connect))
     h = Hierarchy.from_levels(levels, n)
 
@@ -225,7 +329,7 @@ def bench_cpu_parts(n: int, n_views: int, cells=(12, 8, 4), seed: int = 0) -> di
 
     st.run("lift_rofa", lift)
     cache_mb = sum(a.nbytes for lv in idx for a in lv) + sum(a.nbytes for lv in lab for a in lv)
-    return {
+    res = {
         "mode": "cpu-parts (planted traces, no rasteriser)",
         "n_gaussians": n,
         "n_views": n_views,
@@ -235,7 +339,11 @@ def bench_cpu_parts(n: int, n_views: int, cells=(12, 8, 4), seed: int = 0) -> di
         "steps": st.rows,
         "total_seconds": round(sum(r["seconds"] for r in st.rows), 2),
         "max_peak_rss_mb": max(r["peak_rss_mb"] for r in st.rows),
+        "load_average": [round(x, 2) for x in __import__("os").getloadavg()],
     }
+    if old:
+        res["old_vs_new_same_run"] = compare
+    return res
 
 
 def main() -> None:
@@ -247,11 +355,26 @@ def main() -> None:
     ap.add_argument("--json", type=Path, default=None, help="also write the result here")
     ap.add_argument("--cpu-parts", type=int, default=0, metavar="N",
                     help="instead: time the non-rasterising steps on N random Gaussians with planted traces")
+    ap.add_argument("--compare-old", type=Path, default=None, metavar="DIR",
+                    help="with --cpu-parts: also time the previous code, a scratch copy of relags/hierarchy in DIR")
+    ap.add_argument("--old-views", type=int, default=6, help="views on which the previous labelling is timed")
+    ap.add_argument("--scaling", action="store_true",
+                    help="with --cpu-parts N: also run N/4 and N/2 at --views, and N at --views/4")
     args = ap.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
     if args.cpu_parts:
         _warm_up()
-        res = bench_cpu_parts(args.cpu_parts, args.views or 200)
+        nv = args.views or 200
+        res = bench_cpu_parts(args.cpu_parts, nv, old_dir=args.compare_old, old_views=args.old_views)
+        if args.scaling:
+            grid = [(args.cpu_parts // 4, nv), (args.cpu_parts // 2, nv), (args.cpu_parts, nv // 4)]
+            runs = [{"n": args.cpu_parts, "views": nv, "total_s": res["total_seconds"],
+                     "steps_s": {r["step"]: r["seconds"] for r in res["steps"]}, "peak_mb": res["max_peak_rss_mb"]}]
+            for n_g, n_v in grid:
+                r = bench_cpu_parts(n_g, n_v)
+                runs.append({"n": n_g, "views": n_v, "total_s": r["total_seconds"],
+                             "steps_s": {x["step"]: x["seconds"] for x in r["steps"]}, "peak_mb": r["max_peak_rss_mb"]})
+            res["scaling"] = runs
         print(json.dumps(res, indent=2))
         if args.json:
             args.json.write_text(json.dumps(res, indent=2))

@@ -18,7 +18,7 @@ import numpy as np
 
 from relags.config import HierarchyConfig, RenderConfig
 from relags.errors import FeatureError
-from relags.hierarchy._labels import assign_labels, label_map, random_codes
+from relags.hierarchy._labels import assign_labels_idx, label_map, random_codes
 from relags.scene import Camera, GaussianScene, ViewLanguage
 
 log = logging.getLogger(__name__)
@@ -84,6 +84,14 @@ class ViewLabels:
         vis = [np.packbits(np.asarray(v, bool)) for v in visible]
         names = tuple(names) if names is not None else tuple(str(v) for v in range(len(visible)))
         return ViewLabels(n, names, idx, lab, nm, vis, float(visible_weight), float(tau))
+
+
+def labelled_gaussians(trace, codes, reached: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray]:
+    """(sel, lab): the labelled ones among the ``reached`` Gaussians (sorted int32 indices) and
+    their int32 labels."""
+    lv = assign_labels_idx(trace, codes, reached, tau)
+    ok = lv >= 0
+    return reached[ok], lv[ok]
 
 
 def _compact(lab: np.ndarray) -> np.ndarray:
@@ -173,18 +181,17 @@ def trace_views(
             scene, cam, color=False, max_weight=True, trace=(vm.labels, vm.codes),
             device=render_cfg.device, near=render_cfg.near,
         )
-        reached = np.asarray(res.trace_count) > 0
+        reached = np.flatnonzero(np.asarray(res.trace_count) > 0).astype(np.int32)
         for li in range(n_lv):
-            lv = assign_labels(res.trace[li], vm.level_codes[li], reached, cfg.merge_tau)
-            sel = np.flatnonzero(lv >= 0).astype(np.int32)
+            sel, lv = labelled_gaussians(res.trace[li], vm.level_codes[li], reached, cfg.merge_tau)
             idx[li].append(sel)
-            lab[li].append(_compact(lv[sel]))
+            lab[li].append(_compact(lv))
             n_masks[li].append(vm.n_masks[li])
             if li == 0 and votes is not None and not extra:
-                votes.add_view(lv, reached, res.depth)
+                votes.add_labelled(sel, lv, res.depth)
         if extra:
-            rw = assign_labels(res.trace[n_lv], vm.level_codes[0], reached, cfg.reweight_tau)
-            votes.add_view(rw, reached, res.depth)
+            sel, lv = labelled_gaussians(res.trace[n_lv], vm.level_codes[0], reached, cfg.reweight_tau)
+            votes.add_labelled(sel, lv, res.depth)
         visible.append(np.packbits(np.asarray(res.max_weight) > visible_weight))
         names.append(view.name or cam.name)
         log.debug("view %d/%d traced", vi + 1, len(views))

@@ -15,19 +15,19 @@ from relags.hierarchy.knn import KnnGraph
 
 
 @nb.njit(parallel=True, cache=True)
-def _vote(index, labels, reached, depth, neg, pos):  # pragma: no cover - compiled
-    n, k = index.shape
-    for i in nb.prange(n):
-        li = labels[i]
-        if not reached[i] or li < 0:
-            continue
+def _vote(index, dense, sel, depth, neg, pos):  # pragma: no cover - compiled
+    """One view's votes from the labelled Gaussians ``sel`` (sorted, unique) with dense labels."""
+    k = index.shape[1]
+    for q in nb.prange(sel.size):
+        i = sel[q]
+        li = dense[i]
         z = depth[i] - 5.0
         f = 1.0 / (1.0 + (z if z > 0.0 else 0.0))
         for c in range(k):
             j = index[i, c]
             if j < 0:
                 continue
-            lj = labels[j]
+            lj = dense[j]
             if lj < 0:
                 continue
             if lj != li:
@@ -56,14 +56,25 @@ class EdgeVotes:
             reached: (N,) bool, Gaussians that reached a pixel of this view.
             depth: (N,) view depth of every centre.
         """
-        _vote(
-            self.graph.index,
-            np.ascontiguousarray(labels, np.int32),
-            np.ascontiguousarray(reached, np.bool_),
-            np.ascontiguousarray(depth, np.float32),
-            self.neg,
-            self.pos,
-        )
+        labels = np.ascontiguousarray(labels, np.int32)
+        sel = np.flatnonzero(np.asarray(reached, bool) & (labels >= 0)).astype(np.int32)
+        self.add_labelled(sel, labels[sel], depth)
+
+    def add_labelled(self, sel: Int[np.ndarray, "n"], lab: Int[np.ndarray, "n"], depth: Float[np.ndarray, "N"]) -> None:
+        """Add one view's votes from its labelled Gaussians only (O(n·k), the sparse form of
+        :meth:`add_view`).
+
+        Args:
+            sel: (n,) sorted unique Gaussians labelled at SAM level s (all reached).
+            lab: (n,) their labels (>= 0).
+            depth: (N,) view depth of every centre.
+        """
+        if sel.size == 0:
+            return
+        dense = np.full(self.graph.index.shape[0], -1, np.int32)
+        dense[sel] = lab
+        _vote(self.graph.index, dense, np.ascontiguousarray(sel, np.int64),
+              np.ascontiguousarray(depth, np.float32), self.neg, self.pos)
 
 
 def reweight_distances(

@@ -15,6 +15,84 @@ from relags.hierarchy.knn import KnnGraph
 log = logging.getLogger(__name__)
 
 
+@numba.njit(parallel=True, cache=True)
+def _reverse_slots(index):  # pragma: no cover - compiled
+    """(N, k) int16: the column of i in j's row for every entry (i, c) → j, −1 when j does not list i."""
+    n, k = index.shape
+    other = np.full((n, k), -1, np.int16)
+    for i in numba.prange(n):
+        for c in range(k):
+            j = index[i, c]
+            if j < 0 or j == i:
+                continue
+            for e in range(k):
+                if index[j, e] == i:
+                    other[i, c] = e
+                    break
+    return other
+
+
+@numba.njit(cache=True)
+def _undirected(index, w, d):  # pragma: no cover - compiled
+    """Undirected edges (lo < hi) of a directed KNN graph, sorted by (lo, hi), with the averaged
+    weights (w_ij + w_ji) / 2 and distances (an absent direction counts 0)."""
+    n, k = index.shape
+    other = _reverse_slots(index)
+    cnt = np.zeros(n + 1, np.int64)
+    for i in range(n):
+        for c in range(k):
+            j = index[i, c]
+            if j < 0 or j == i:
+                continue
+            if i < j:
+                cnt[i + 1] += 1
+            elif other[i, c] < 0:  # j < i and j does not list i: the edge lives in j's row
+                cnt[j + 1] += 1
+    ptr = np.cumsum(cnt)
+    m = ptr[-1]
+    hi = np.empty(m, np.int64)
+    ww = np.empty(m, np.float64)
+    dd = np.empty(m, np.float64)
+    fill = ptr[:-1].copy()
+    for i in range(n):
+        for c in range(k):
+            j = index[i, c]
+            if j < 0 or j == i:
+                continue
+            o = other[i, c]
+            if i < j:
+                q = fill[i]
+                fill[i] += 1
+                hi[q] = j
+                if o >= 0:
+                    ww[q] = (w[i, c] + w[j, o]) * 0.5
+                    dd[q] = (d[i, c] + d[j, o]) * 0.5
+                else:
+                    ww[q] = (w[i, c] + 0.0) * 0.5
+                    dd[q] = (d[i, c] + 0.0) * 0.5
+            elif o < 0:
+                q = fill[j]
+                fill[j] += 1
+                hi[q] = i
+                ww[q] = (w[i, c] + 0.0) * 0.5
+                dd[q] = (d[i, c] + 0.0) * 0.5
+    lo = np.empty(m, np.int64)
+    for r in range(n):  # insertion sort of every (short) row by hi
+        for q in range(ptr[r], ptr[r + 1]):
+            lo[q] = r
+            x, y, z = hi[q], ww[q], dd[q]
+            p = q - 1
+            while p >= ptr[r] and hi[p] > x:
+                hi[p + 1] = hi[p]
+                ww[p + 1] = ww[p]
+                dd[p + 1] = dd[p]
+                p -= 1
+            hi[p + 1] = x
+            ww[p + 1] = y
+            dd[p + 1] = z
+    return lo, hi, ww, dd
+
+
 def edge_weights(graph: KnnGraph, sqdist: Float[np.ndarray, "N k"], scale: float = 0.1):
     """Undirected cut-pursuit edges of the KNN graph.
 
@@ -28,25 +106,16 @@ def edge_weights(graph: KnnGraph, sqdist: Float[np.ndarray, "N k"], scale: float
         scale: the edge weight scale.
 
     Returns:
-        (E, 2) int64 edges with i < j, (E,) float64 weights, (E,) float64 mean squared distance
-        of each undirected edge (used to fit weights to distances).
+        (E, 2) int64 edges with i < j sorted by (i, j), (E,) float64 weights, (E,) float64 mean
+        squared distance of each undirected edge (used to fit weights to distances).
     """
-    n = graph.index.shape[0]
     ok = graph.valid
-    i, c = np.nonzero(ok)
-    j = graph.index[i, c].astype(np.int64)
-    d = sqdist[i, c].astype(np.float64)
-    md = d.mean() if d.size else 1.0
-    w = scale / (1.0 + d / md) if md > 0 else np.full(d.shape, scale)
-    keep = i != j
-    i, j, w, d = i[keep], j[keep], w[keep], d[keep]
-    W = sp.coo_matrix((w, (i, j)), shape=(n, n)).tocsr()
-    D = sp.coo_matrix((d, (i, j)), shape=(n, n)).tocsr()
-    W = sp.triu((W + W.T) * 0.5, k=1).tocoo()
-    D = sp.triu((D + D.T) * 0.5, k=1).tocsr()
-    dd = np.asarray(D[W.row, W.col]).ravel()
-    edges = np.stack([W.row.astype(np.int64), W.col.astype(np.int64)], axis=1)
-    return edges, W.data.astype(np.float64), dd
+    d = np.where(ok, sqdist, 0).astype(np.float64)
+    dv = d[ok]
+    md = dv.mean() if dv.size else 1.0
+    w = scale / (1.0 + d / md) if md > 0 else np.full(d.shape, float(scale))
+    lo, hi, ww, dd = _undirected(np.ascontiguousarray(graph.index, np.int64), w, d)
+    return np.stack([lo, hi], axis=1), ww, dd
 
 
 def join_isolated(edges, weights, points: Float[np.ndarray, "N D"], n: int, sqdist_edges):

@@ -83,3 +83,64 @@ def test_planted_votes_push_apart_differently_masked_neighbours():
 def test_same_mask_votes_shrink_distances_but_never_below_zero():
     d2 = reweight_distances(np.array([[0.3, 1.0]]), np.zeros((1, 2)), np.array([[100.0, 10.0]]))
     np.testing.assert_allclose(d2, [[0.0, 0.8]], atol=1e-7)
+
+
+def test_labels_decided_near_ties_and_the_threshold_match_the_loop_reference():
+    """Cases the float32 scores cannot decide: duplicate codes (exact ties: the first wins) and
+    cosines within the float32 margin of τ go through the exact float64 rescoring. (Within ~1e-7
+    of τ the kernel, which takes the codes as unit, and the reference, which divides by their
+    float32 norms, may legitimately differ: the offsets stay above that.)"""
+    from relags.hierarchy._labels import _CHUNK, _assign_idx
+
+    rng = np.random.default_rng(3)
+    codes = random_codes(30, 20, seed=1, view=0, level=0)
+    codes[17] = codes[4]  # exact duplicate: ties between 4 and 17 go to 4
+    codes[29] = codes[30]  # a mask code equal to the background: the mask (first) wins
+    tau = 0.85
+    rows = []
+    for c in (4, 17, 29, 30, 2):
+        rows.append(codes[c] * rng.uniform(0.5, 3.0))
+    # Cosine tau + off to code 9: t = cos·c9 + sin·u with u ⟂ c9 (float32 rounding moves it ~1e-7).
+    c9 = codes[9].astype(np.float64)
+    for off in (-6e-7, 6e-7, -2e-6, 2e-6, 1e-6):
+        u = rng.normal(size=20)
+        u -= (u @ c9) * c9
+        u /= np.linalg.norm(u)
+        cs = tau + off
+        rows.append((cs * c9 + np.sqrt(1 - cs * cs) * u) * 2.0)
+    trace = np.array(rows, np.float32)
+    trace = np.concatenate([trace, _mixed_traces(300, codes, rng)])
+    reached = np.ones(trace.shape[0], bool)
+    ref = labels_loop(trace, codes, reached, tau)
+    np.testing.assert_array_equal(assign_labels(trace, codes, reached, tau), ref)
+    assert ref[:10].tolist() == [4, 4, 29, 29, 2, -1, 9, -1, 9, 9]
+    # The hard rows really took the exact path.
+    idx = np.arange(10, dtype=np.int64)
+    out = np.full(10, -1, np.int32)
+    n_exact = np.zeros((10 + _CHUNK - 1) // _CHUNK, np.int64)
+    _assign_idx(trace, np.ascontiguousarray(codes, np.float32), idx, tau, 4e-6, out, n_exact)
+    assert n_exact.sum() >= 7
+
+
+def test_sparse_labels_and_votes_equal_the_dense_ones():
+    from relags.hierarchy._views import labelled_gaussians
+
+    rng = np.random.default_rng(4)
+    codes = random_codes(9, 20, seed=0, view=1, level=0)
+    trace = _mixed_traces(400, codes, rng)
+    reached = rng.random(400) > 0.3
+    trace[~reached] = 0
+    dense = assign_labels(trace, codes, reached, 0.85)
+    sel, lab = labelled_gaussians(trace, codes, np.flatnonzero(reached).astype(np.int32), 0.85)
+    np.testing.assert_array_equal(sel, np.flatnonzero(dense >= 0))
+    np.testing.assert_array_equal(lab, dense[sel])
+    g = knn_points(rng.uniform(0, 1, (400, 3)), 6, radius=0.3)
+    depth = rng.uniform(1, 12, 400).astype(np.float32)
+    a, b = EdgeVotes(g), EdgeVotes(g)
+    a.add_view(dense, reached, depth)
+    b.add_labelled(sel, lab, depth)
+    neg, pos = votes_loop(g.index, [(dense, reached, depth)])
+    np.testing.assert_array_equal(a.neg, b.neg)
+    np.testing.assert_array_equal(a.pos, b.pos)
+    np.testing.assert_allclose(b.neg, neg, rtol=1e-6)
+    np.testing.assert_allclose(b.pos, pos, rtol=1e-6)

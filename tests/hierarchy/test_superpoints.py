@@ -72,3 +72,22 @@ def test_superpoints_never_straddle_two_separated_coloured_blobs():
 def test_superpoints_are_deterministic():
     pts, rgb, nrm = _two_blobs(seed=1)
     np.testing.assert_array_equal(_run(pts, rgb, nrm), _run(pts, rgb, nrm))
+
+
+def test_undirected_edges_are_sorted_and_average_distances_like_the_dense_reference():
+    rng = np.random.default_rng(2)
+    pts = rng.uniform(0, 1, (200, 3))
+    g = knn_points(pts, 4, radius=0.25)  # radius padding and many one-directional entries
+    d2 = g.sqdist * rng.uniform(0.5, 2.0, g.sqdist.shape).astype(np.float32)
+    edges, w, de = edge_weights(g, d2, 0.1)
+    key = edges[:, 0] * 200 + edges[:, 1]
+    assert (np.diff(key) > 0).all(), "sorted by (i, j), each edge once"
+    dense = np.zeros((200, 200))
+    for i in range(200):
+        for c in range(4):
+            if g.index[i, c] >= 0:
+                dense[i, g.index[i, c]] = float(d2[i, c])
+    sym = (dense + dense.T) / 2
+    np.testing.assert_allclose(de, sym[edges[:, 0], edges[:, 1]], rtol=1e-12)
+    ref = undirected_weights_dense(g.index, d2, 0.1)
+    assert set(ref) == {(int(a), int(b)) for a, b in edges}
