@@ -91,3 +91,18 @@ def test_undirected_edges_are_sorted_and_average_distances_like_the_dense_refere
     np.testing.assert_allclose(de, sym[edges[:, 0], edges[:, 1]], rtol=1e-12)
     ref = undirected_weights_dense(g.index, d2, 0.1)
     assert set(ref) == {(int(a), int(b)) for a, b in edges}
+
+
+def test_more_than_65535_superpoints_keep_distinct_ids():
+    """pycut_pursuit documents uint16 component ids; the build used here must return wider ones,
+    or a 1M-Gaussian scene (up to N / min_comp superpoints) would wrap ids silently."""
+    n = 100_000
+    rng = np.random.default_rng(0)
+    Y = np.zeros((n, 9), np.float32)
+    Y[:, 3:6] = rng.normal(size=(n, 3)) * 10  # unrelated colours on a chain: no merge pays
+    edges = np.stack([np.arange(n - 1), np.arange(1, n)], 1)
+    sp = superpoints(Y, edges, np.full(n - 1, 1e-6, np.float32), min_comp=1, iterations=3, threads=2)
+    assert sp.max() + 1 > 70_000
+    # ids are contiguous pieces of the chain: a wrapped id would join two far-apart pieces
+    change = np.flatnonzero(np.diff(sp) != 0)
+    assert change.size + 1 == sp.max() + 1
