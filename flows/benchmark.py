@@ -7,7 +7,9 @@ gets its own artifact folder (``<out>/<dataset>/<scene>/`` for ``default``, else
 over the Dask workers. The flow collects the records, isolates failures (one row per failed
 scene in ``failures.parquet`` with the stage and a one-line reason) and writes
 ``<out>/runs/<run_id>/``: ``metrics.parquet`` and ``timings.parquet`` over all scenes,
-``failures.parquet`` and ``run.json``. The report is drawn from that folder (``relags report``).
+``failures.parquet`` and ``run.json`` (written last: a run folder without it is an interrupted
+run). The report is drawn from that folder (``relags report``). A run holds ``<out>/.relags.lock``
+(:func:`output_lock`): one run per output root at a time, and a killed run's temporaries are swept.
 
 :func:`run_in_process` runs the same plan without Prefect or Dask (one scene after another through
 :func:`relags.pipeline.process_scene`'s stages) and collects it the same way.
@@ -15,8 +17,11 @@ scene in ``failures.parquet`` with the stage and a one-line reason) and writes
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import json
 import logging
+import os
 import time
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
@@ -29,7 +34,7 @@ from prefect import flow
 
 from flows.tasks import SceneSpec
 from relags import artifacts as A
-from relags.datasets.base import SceneRef, get_adapter
+from relags.datasets.base import SceneRef, check_inside_root, check_relative, get_adapter
 from relags.errors import ConfigError, InputError
 from relags.pipeline import STAGE_NAMES, StageRecord, one_line, run_stage, stage_keys
 
@@ -146,10 +151,12 @@ def build_plan(
     adapter = get_adapter(dataset)
     variants = dict(variants or {"default": ()})
     refs = adapter.list_scenes(Path(root), list(scenes) if scenes else None)
+    for ref in refs:  # names become folders under the output root too: none may climb out of it
+        check_relative(ref.name, Path(root) / "manifest.yaml" if (Path(root) / "manifest.yaml").is_file() else root, "scene name")
     specs, failures = [], []
     for ref in refs:
         try:
-            inputs = adapter.load_inputs(ref)
+            inputs = check_inside_root(adapter.load_inputs(ref))
         except InputError as e:
             failures += [Failure(dataset, ref.name, v, "load", type(e).__name__, one_line(e)) for v in variants]
             continue
@@ -225,7 +232,8 @@ def collect_run(plan: BenchmarkPlan, records: Sequence[StageRecord], failures: S
     if metrics.empty:
         metrics = pd.DataFrame({c: pd.Series(dtype="float64" if c in ("k", "value") else "object") for c in cols})
     keys = ["variant", "dataset", "scene", "task", "metric", "k"]
-    metrics = metrics.sort_values(keys, kind="stable", na_position="first").reset_index(drop=True)[cols]
+    have = [c for c in cols if c in metrics.columns]  # optional columns (metrics.note) only where the scenes wrote them
+    metrics = metrics.sort_values(keys, kind="stable", na_position="first").reset_index(drop=True)[have]
     A.write_artifact(run_dir, "metrics", metrics, {"config_hashes": sorted(set(metrics["config_hash"]))})
     timings = _read_many(plan.specs, "timings", with_ids=True)
     tcols = [c.name for c in A.SCHEMAS["timings"]]
@@ -263,9 +271,49 @@ def collect_run(plan: BenchmarkPlan, records: Sequence[StageRecord], failures: S
 
 # --------------------------------------------------------------------------- running
 
+LOCK_NAME = ".relags.lock"
+
+
+@contextlib.contextmanager
+def output_lock(plan: BenchmarkPlan):
+    """Hold ``<out>/.relags.lock`` for the run, then sweep the temporary files that a killed run left.
+
+    The lock is an ``flock`` on the file, so the kernel releases it when the holder dies (a killed
+    run never leaves a stale lock). A second run on the same output root while one is in flight is
+    refused: both would write the same manifests. Once the lock is held no other run writes into
+    the plan's folders or the run folders, so the leftover ``.<name>.*.tmp`` files of a killed
+    writer are deleted there (no reader opens them; this keeps them from piling up).
+
+    Raises:
+        InputError: another run holds the lock.
+    """
+    out = Path(plan.out)
+    out.mkdir(parents=True, exist_ok=True)
+    fd = os.open(out / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        raise InputError(out, f"another relags run is writing this output folder ({LOCK_NAME} is locked)") from None
+    try:
+        runs = out / "runs"
+        folders = {s.out for s in plan.specs} | {s.out / "annotations" for s in plan.specs} | {plan.run_dir}
+        folders |= {d for d in runs.iterdir() if d.is_dir()} if runs.is_dir() else set()  # interrupted runs' folders
+        swept = [p for d in sorted(folders) for p in A.remove_temp_files(d)]
+        if swept:
+            log.info("removed %d temporary files left by an interrupted run", len(swept))
+        yield
+    finally:
+        os.close(fd)
+
 
 def run_in_process(plan: BenchmarkPlan, force: bool = False, progress=None, export: bool = False) -> RunSummary:
     """Run the plan here, one scene after another, without Prefect or Dask."""
+    with output_lock(plan):
+        return _run_in_process(plan, force, progress, export)
+
+
+def _run_in_process(plan: BenchmarkPlan, force: bool, progress, export: bool) -> RunSummary:
     from relags.pipeline import export_annotations
 
     t0 = time.perf_counter()
@@ -420,13 +468,14 @@ def run_benchmark_flow(
     on ``task_runner`` and collect it into the run folder."""
     name = "relags-annotate" if export else "relags-benchmark"
     f = benchmark_flow.with_options(name=name, task_runner=task_runner, flow_run_name=f"{plan.dataset}-{plan.run_id}")
-    _PROGRESS[plan.run_id] = progress
-    t0 = time.perf_counter()
-    try:
-        records, failures = f(plan, force, export)
-    finally:
-        _PROGRESS.pop(plan.run_id, None)
-    return collect_run(plan, records, failures, time.perf_counter() - t0, {"executor": "prefect-dask", **dict(info or {})})
+    with output_lock(plan):
+        _PROGRESS[plan.run_id] = progress
+        t0 = time.perf_counter()
+        try:
+            records, failures = f(plan, force, export)
+        finally:
+            _PROGRESS.pop(plan.run_id, None)
+        return collect_run(plan, records, failures, time.perf_counter() - t0, {"executor": "prefect-dask", **dict(info or {})})
 
 
 def summary_line(s: RunSummary) -> str:

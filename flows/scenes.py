@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from relags.datasets.base import SceneInputs, SceneRef, get_adapter
+from relags.datasets.base import SceneInputs, SceneRef, check_inside_root, get_adapter
 from relags.errors import DatasetError
 
 
@@ -24,7 +24,7 @@ def scene_inputs(scene_dir: str | Path, dataset: str | None = None) -> SceneInpu
     if dataset:
         adapter = get_adapter(dataset)
         refs = adapter.list_scenes(folder.parent, [folder.name])
-        return adapter.load_inputs(refs[0])
+        return check_inside_root(adapter.load_inputs(refs[0]))
     from relags.datasets._layout import scene_paths
 
     p = scene_paths(folder)

@@ -4,7 +4,8 @@ Every per-scene output is a Parquet file whose schema is fixed here (documented 
 ``docs/artifacts.md``) and whose file metadata (key ``relags``) carries the run's config hash, the
 input hashes and, per stage that wrote or updated the file, that stage's cache key. Writes are
 atomic: a temporary file in the same folder, flushed and fsynced, then renamed over the target, so
-a killed run never leaves a half-written artifact. ``manifest.json`` beside the files records the
+a killed run never leaves a half-written artifact (only, at worst, a ``.<name>.*.tmp`` that no
+reader opens and :func:`remove_temp_files` deletes). ``manifest.json`` beside the files records the
 config, hashes, package versions, status and per-stage timings.
 
 Files: ``gaussians.parquet`` (one row per INPUT Gaussian), ``clusters.parquet`` (one row per
@@ -18,7 +19,6 @@ import hashlib
 import json
 import os
 import platform
-import tempfile
 import uuid
 from dataclasses import dataclass
 from datetime import datetime, timezone
@@ -115,7 +115,9 @@ SCHEMAS: dict[str, tuple[Column, ...]] = {
         _c("task", pa.string(), "benchmark task, e.g. '3dssg', 'scannet_19', 'lerf_object', 'scannetpp'"),
         _c("metric", pa.string(), "metric name, e.g. 'object_recall', 'miou'"),
         _c("k", pa.float64(), "K of R@K or p of Recall@p% (NaN when the metric has none)"),
-        _c("value", pa.float64(), "metric value (fractions in [0, 1]; NaN when undefined for the scene)"),
+        _c("value", pa.float64(), "metric value (fractions in [0, 1]; NaN only when undefined for the scene, see note)"),
+        _c("note", pa.string(), "why value is NaN (e.g. 'fewer than two GT objects: no object pairs'); null when defined",
+           required=False),
         _c("variant", pa.string(), "benchmark variant name ('default' outside ablations)"),
         _c("config_hash", pa.string(), "config_hash of the run config that produced it"),
     ),
@@ -194,6 +196,8 @@ def _to_arrow_column(values: pd.Series, col: Column, name: str) -> pa.Array:
         flat = np.concatenate([zero if r is None else r for r in rows]) if rows else np.zeros(0, np.float32)
         mask = pa.array(missing) if missing.any() else None
         return pa.FixedSizeListArray.from_arrays(pa.array(flat, pa.float32()), size, mask=mask)
+    if t == pa.string() and not col.required:  # optional text (metrics.note): missing stays null
+        return pa.array([None if _is_missing(v) else str(v) for v in values], type=t)
     arr = values.to_numpy() if t != pa.string() else values.astype(str).to_numpy(dtype=object)
     return pa.array(arr, type=t)
 
@@ -421,20 +425,51 @@ def read_manifest(folder: str | Path) -> dict[str, Any] | None:
 
 
 def write_json_atomic(path: str | Path, obj: Any) -> Path:
-    """Write ``obj`` as indented JSON atomically."""
+    """Write ``obj`` as indented JSON atomically (temporary file ``.<name>.*.tmp``, fsync, rename)."""
+    from relags.io._atomic import atomic_write
+
     p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(obj, fh, indent=2, sort_keys=False, default=str)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, p)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    text = json.dumps(obj, indent=2, sort_keys=False, default=str)  # encode first: a bad object leaves no file
+    with atomic_write(p, "w") as fh:
+        fh.write(text)
     return p
+
+
+TEMP_SUFFIX = ".tmp"
+
+
+def is_temp_name(name: str) -> bool:
+    """Whether ``name`` is a temporary file of this package's atomic writers (``.<target>.<random>.tmp``,
+    or ``config.yaml.tmp``): a writer killed between creating it and renaming it leaves it behind.
+
+    >>> is_temp_name(".clusters.parquet.3f2a.tmp"), is_temp_name("config.yaml.tmp"), is_temp_name("clusters.parquet")
+    (True, True, False)
+    """
+    return name.endswith(TEMP_SUFFIX) and (name.startswith(".") or name == "config.yaml.tmp")
+
+
+def remove_temp_files(folder: str | Path) -> list[Path]:
+    """Delete the temporary files that killed writers left in ``folder`` (not recursive).
+
+    No reader ever opens them (readers open the final names only); this keeps them from piling up.
+    Call it only while no other process writes into ``folder`` (the flows hold the output lock).
+
+    Returns:
+        The removed paths.
+    """
+    removed = []
+    try:
+        entries = list(os.scandir(folder))
+    except (FileNotFoundError, NotADirectoryError):
+        return removed
+    for e in entries:
+        if is_temp_name(e.name) and e.is_file(follow_symlinks=False):
+            try:
+                os.unlink(e.path)
+                removed.append(Path(e.path))
+            except FileNotFoundError:
+                pass
+    return removed
 
 
 def write_manifest(folder: str | Path, manifest: Mapping[str, Any]) -> Path:

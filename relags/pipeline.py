@@ -293,6 +293,7 @@ def _run_load(ctx: StageContext) -> dict[str, pd.DataFrame]:
         views = ctx.views()
         if len(views) != len(cams):
             raise InputError(ctx.inputs.language, f"expected language features for {len(cams)} views, found {len(views)}")
+        _check_some_masks(ctx.inputs.language, views)
     log.info("%s: %d Gaussians, %d views", ctx.scene_name, scene.n, len(cams))
     return {}
 
@@ -305,10 +306,30 @@ def _run_prune(ctx: StageContext) -> dict[str, pd.DataFrame]:
     return {"gaussians": gaussians_frame(res)}
 
 
+def _check_some_masks(folder: Path, views) -> None:
+    """Refuse a scene none of whose views has a mask (only the .npy headers are read).
+
+    Without one mask there is nothing to lift: every cluster would keep a zero feature and every
+    metric would be a meaningless 0, so the scene fails at ``load`` with this reason instead.
+    """
+    shapes = getattr(views, "shapes", None)
+    rows = [shapes(i)[1][0] for i in range(len(views))] if shapes else [v.features.shape[0] for v in views]
+    if len(rows) and max(rows) == 0:
+        n = len(rows)
+        raise InputError(folder, f"no mask in any of the {n} views (every _f.npy has 0 feature rows): nothing to lift")
+
+
 def _run_hierarchy(ctx: StageContext) -> dict[str, pd.DataFrame]:
     from relags.hierarchy import build_hierarchy
 
     pr = ctx.prune()
+    if np.asarray(pr.kept).size == 0:  # nothing is visible enough: say so, with the knob, naming the scene
+        n, tau = int(np.asarray(pr.max_weight).shape[0]), ctx.cfg.prune.tau_contrib
+        raise InputError(
+            ctx.inputs.ply,
+            f"pruning kept 0 of {n} Gaussians: none has a blending weight above prune.tau_contrib={tau:g} in any of "
+            f"the {len(ctx.cameras())} views (cameras looking away, or all Gaussians transparent); nothing to cluster",
+        )
     h = build_hierarchy(
         ctx.scene(), ctx.cameras(), ctx.views(), ctx.cfg.hierarchy, keep=pr.kept, render_cfg=ctx.cfg.render, lift_cfg=ctx.cfg.lift
     )
@@ -321,6 +342,10 @@ def _run_lift(ctx: StageContext) -> dict[str, pd.DataFrame]:
 
     h = ctx.hierarchy()
     res = aggregate_features(ctx.scene(), ctx.cameras(), ctx.views(), h, ctx.cfg.lift, ctx.cfg.hierarchy, ctx.cfg.render)
+    if not any(np.asarray(nv).any() for nv in res.n_views):  # masks exist but none covers a kept Gaussian
+        raise InputError(
+            ctx.inputs.language, "no mask of any view covers a kept Gaussian: no cluster got a language feature"
+        )
     ctx.memo["lift"] = res
     return {"clusters": clusters_frame(ctx.scene(), h, res)}
 
@@ -366,7 +391,7 @@ def _run_evaluate(ctx: StageContext) -> dict[str, pd.DataFrame]:
     m = m.assign(dataset=ctx.dataset, scene=ctx.scene_name, variant=ctx.variant, config_hash=config_hash(ctx.cfg))
     m["k"] = m["k"].astype(float)
     m["value"] = m["value"].astype(float)
-    cols = [c.name for c in A.SCHEMAS["metrics"]]
+    cols = [c.name for c in A.SCHEMAS["metrics"] if c.required or c.name in m.columns]  # 'note': why a value is NaN
     return {"metrics": m[cols].sort_values(["task", "metric", "k"], kind="stable").reset_index(drop=True)}
 
 
@@ -455,6 +480,8 @@ def _manifest(ctx: StageContext) -> dict[str, Any]:
         if old is not None:
             man["stages"] = old.get("stages", {})
             man["hash_memo"] = old.get("hash_memo", {})
+            # written by the load stage: a resumed run whose load is cached must keep them (timings rows)
+            man.update({k: old[k] for k in ("n_gaussians", "n_views") if k in old})
         ctx.hash_memo = man["hash_memo"]
         ctx.memo["manifest"] = man
         if ctx.out is not None:
@@ -474,6 +501,9 @@ def stage_keys(ctx: StageContext, upto: str | None = None) -> dict[str, str]:
         conf = {s: cfgd[s] for s in st.config}
         if st.name == "evaluate":
             conf = {**conf, "dataset": ctx.dataset, "variant": ctx.variant, "config_hash": config_hash(ctx.cfg)}
+        if st.name == "graph" and cfgd["graph"]["source"] == "llm":  # the replies depend on the model and the images
+            conf = {**conf, "llm": {k: cfgd["llm"][k] for k in ("base_url", "model", "k_p", "min_mask_fraction")}}
+            ins = {**ins, "images": _input_hash(ctx, "images")}
         keys[st.name] = A.stage_key(st.name, {**conf, "inputs": ins}, prev)
         prev = [keys[st.name]]
         if st.name == upto:

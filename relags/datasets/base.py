@@ -55,10 +55,45 @@ def get_adapter(name: str):
     return importlib.import_module(ADAPTERS[name])
 
 
+def _inside(root: Path, p: Path) -> bool:
+    return p == root or root in p.parents
+
+
+def check_relative(name: str | Path, root: str | Path | None = None, what: str = "path") -> str:
+    """``name`` if it is a relative path that stays below its base: no absolute path, no ``..``
+    component, not empty; a DatasetError naming ``root`` (the dataset) otherwise.
+
+    Scene names from manifests and ``--scenes`` become folders under the dataset root AND under the
+    output root, so they are checked lexically here, before any folder is touched.
+
+    >>> check_relative("scans/scene0000_00")
+    'scans/scene0000_00'
+    """
+    text = str(name)
+    parts = Path(text).parts
+    if not text.strip() or "\0" in text or Path(text).is_absolute() or ".." in parts or text.strip() in (".", "./"):
+        raise DatasetError(root, f"{what} {text[:120]!r} is not a relative path inside the dataset (absolute, '..' or empty)")
+    return text
+
+
 def safe_join(root: Path, relative: str | Path) -> Path:
-    """``root / relative``, refusing paths that escape ``root`` (manifests are untrusted)."""
+    """``root / relative``, refusing paths that escape ``root`` (manifests are untrusted): absolute
+    paths, ``..`` components and symlinks that resolve outside ``root`` are a DatasetError."""
     root = Path(root).resolve()
     p = (root / relative).resolve()
-    if p != root and root not in p.parents:
+    if not _inside(root, p):
         raise DatasetError(relative, f"path escapes the dataset root {root}")
     return p
+
+
+def check_inside_root(inputs: SceneInputs) -> SceneInputs:
+    """``inputs`` if every path in it (PLY, cameras, features, images, ground truth) resolves inside
+    the dataset root ``inputs.ref.root``; a DatasetError naming the first that does not (a symlink
+    out of the dataset, or an adapter path built from an untrusted name). The benchmark checks
+    every scene of a dataset with it; a bare scene folder given on the command line is trusted."""
+    root = Path(inputs.ref.root).resolve()
+    paths = [inputs.ply, inputs.cameras, inputs.language, inputs.images, *inputs.gt.values()]
+    for p in paths:
+        if p is not None and not _inside(root, Path(p).resolve()):
+            raise DatasetError(p, f"resolves outside the dataset root {root} (a symlink or '..' leading out of the dataset)")
+    return inputs

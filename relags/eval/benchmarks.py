@@ -21,15 +21,25 @@ from relags.errors import InputError
 
 log = logging.getLogger(__name__)
 
-COLUMNS = ["task", "metric", "k", "value"]
+COLUMNS = ["task", "metric", "k", "value", "note"]
+
+UNDEFINED = "undefined for this scene"
+"""The note of a NaN value whose metric gave no more specific reason."""
 
 
-def _rows(task: str, metric: str, values: dict) -> list[dict]:
-    return [{"task": task, "metric": metric, "k": float(k), "value": float(v)} for k, v in values.items()]
+def _note(value: float, why: str | None) -> str | None:
+    return None if not math.isnan(value) else (why or UNDEFINED)
 
 
-def _row(task: str, metric: str, value: float) -> dict:
-    return {"task": task, "metric": metric, "k": math.nan, "value": float(value)}
+def _rows(task: str, metric: str, values: dict, why: str | None = None) -> list[dict]:
+    return [
+        {"task": task, "metric": metric, "k": float(k), "value": float(v), "note": _note(float(v), why)}
+        for k, v in values.items()
+    ]
+
+
+def _row(task: str, metric: str, value: float, why: str | None = None) -> dict:
+    return {"task": task, "metric": metric, "k": math.nan, "value": float(value), "note": _note(float(value), why)}
 
 
 def _features(outputs) -> list[np.ndarray]:
@@ -71,14 +81,16 @@ def eval_3dssg(inputs: SceneInputs, outputs, cfg: RunConfig) -> list[dict]:
     cls_emb = _encode(cfg.encoder.text, classes160())
     pred_emb = _encode(cfg.encoder.predicate, predicates())
     s = ssg_scores(gt, outputs, feats, _edges(outputs), cls_emb, pred_emb, float(y["none_distance"]))
-    rows = _rows("3dssg", "object_recall", object_recall(s.object_scores, s.object_gt, y["object_ks"]))
+    no_obj = "no GT object of a known class with instance points"
+    rows = _rows("3dssg", "object_recall", object_recall(s.object_scores, s.object_gt, y["object_ks"]), no_obj)
     rows += _rows(
         "3dssg", "predicate_recall",
         predicate_recall(s.pair_scores, s.pair_gt, s.pair_distance, y["predicate_ks"], 0, float(y["none_distance"])),
+        "fewer than two GT objects: no object pairs" if len(s.pair_gt) == 0 else "no GT (pair, predicate) to rank",
     )  # fmt: skip
     trip = triplet_recall(s.triplet_scores, s.triplet_gt, y["triplet_percents"], none_index=0)
-    rows += _rows("3dssg", "triplet_recall", trip)
-    rows.append(_row("3dssg", "matched_fraction", s.matched_fraction))
+    rows += _rows("3dssg", "triplet_recall", trip, "no GT relationship between the scene's GT objects")
+    rows.append(_row("3dssg", "matched_fraction", s.matched_fraction, no_obj))
     return rows
 
 
@@ -92,7 +104,7 @@ def eval_scannet(inputs: SceneInputs, outputs, cfg: RunConfig) -> list[dict]:
     """ScanNet mIoU / mAcc on the 19/15/10-class subsets of one scene."""
     from relags.datasets._layout import dataset_yaml
     from relags.datasets.scannet import load_scannet_gt, subset_classes
-    from relags.eval.semantic import nearest_labels, scannet_scene_scores
+    from relags.eval.semantic import nearest_labels, predict_classes, semantic_miou
 
     y = dataset_yaml("scannet")
     gt = load_scannet_gt(inputs)
@@ -108,15 +120,21 @@ def eval_scannet(inputs: SceneInputs, outputs, cfg: RunConfig) -> list[dict]:
     level = int(y.get("level", len(outputs.lift.features)))
     lab = np.asarray(outputs.hierarchy.labels)[level - 1]
     keep = lab >= 0
-    feats = _features(outputs)[level - 1][lab[keep]]  # [N_kept, D]
+    feats = _features(outputs)[level - 1]  # [M, D]: one feature per cluster, never one per Gaussian
+    opaque = np.asarray(scene.opacities)[keep] >= float(y["min_opacity"])
+    member = lab[keep][opaque]  # cluster of every scored Gaussian
     rows = []
     for subset in y["subsets"]:
         ids, names = subset_classes(subset)
         emb = _encode(cfg.encoder.text, names)
         _check_dim(feats, emb, "cluster features")
-        miou, macc = scannet_scene_scores(feats, scene.opacities[keep], labels[keep], emb, ids, float(y["min_opacity"]))
+        # = scannet_scene_scores(feats[lab[keep]], ...): a Gaussian's class is its cluster's (the
+        # argmax of identical rows), so classify the M clusters and index, without an (N, D) copy
+        pred = predict_classes(feats, emb, ids)[member]
+        miou, macc = semantic_miou(pred, np.asarray(labels)[keep][opaque], ids)
         task = "scannet_" + subset.removeprefix("in")
-        rows += [_row(task, "miou", miou), _row(task, "macc", macc)]
+        why = f"no Gaussian with opacity >= {y['min_opacity']} is labelled with a class of the {subset} subset"
+        rows += [_row(task, "miou", miou, why), _row(task, "macc", macc, why)]
     return rows
 
 
@@ -153,7 +171,14 @@ def eval_lerf(inputs: SceneInputs, outputs, cfg: RunConfig) -> list[dict]:
     allq = lerf_average({scene: per_frame})["mean"]
     part = lerf_average({scene: per_frame}, queries=set(cats) & set(parts))["mean"]
     obj = lerf_average({scene: per_frame}, queries=set(cats) - set(parts))["mean"]
-    return [_row("lerf", "miou", allq), _row("lerf_object", "miou", obj), _row("lerf_part", "miou", part)]
+    def why(qs) -> str:
+        return "no query of this level" if not qs else "every query's GT and predicted masks are empty"
+
+    return [
+        _row("lerf", "miou", allq, why(cats)),
+        _row("lerf_object", "miou", obj, why(set(cats) - set(parts))),
+        _row("lerf_part", "miou", part, why(set(cats) & set(parts))),
+    ]
 
 
 def _query_levels(inputs: SceneInputs) -> set[str]:
@@ -199,7 +224,8 @@ def eval_scannetpp(inputs: SceneInputs, outputs, cfg: RunConfig) -> list[dict]:
             sel = np.searchsorted(idx, r.gaussians)  # selected Gaussians are kept ones
             pred = gaussians_to_vertices(verts, means[idx], sel)
         ious.append(subject_iou(pred, q.labels))
-    return [_row("scannetpp", "miou", mean_over_queries(ious)), _row("scannetpp", "n_queries", len(qs))]
+    why = "no queries" if not qs else "every query's GT and predicted subject sets are empty"
+    return [_row("scannetpp", "miou", mean_over_queries(ious), why), _row("scannetpp", "n_queries", len(qs))]
 
 
 ALIASES = {
@@ -234,7 +260,8 @@ def evaluate_scene(dataset: str, inputs: SceneInputs, outputs, cfg: RunConfig | 
         cfg: the run config (query settings, encoders, render device).
 
     Returns:
-        DataFrame with columns ``task, metric, k, value`` (empty without ground truth).
+        DataFrame with columns ``task, metric, k, value, note`` (empty without ground truth);
+        ``note`` is None for a defined value and the reason where ``value`` is NaN.
     """
     cfg = cfg or RunConfig()
     inputs = normalise_gt(inputs)
@@ -250,4 +277,7 @@ def evaluate_scene(dataset: str, inputs: SceneInputs, outputs, cfg: RunConfig | 
         rows += eval_scannetpp(inputs, outputs, cfg)
     if not rows:
         log.info("%s/%s: no ground truth to evaluate", dataset, inputs.ref.name)
-    return pd.DataFrame(rows, columns=COLUMNS)
+    out = pd.DataFrame(rows, columns=COLUMNS)
+    # None, not NaN, for "no note": pandas may infer a string dtype whose missing value is NaN
+    out["note"] = pd.Series([n if isinstance(n, str) else None for n in out["note"]], index=out.index, dtype=object)
+    return out

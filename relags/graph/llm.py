@@ -11,11 +11,15 @@ between the two objects. Pairs beyond the candidate rule (OBB gap ≥ 5.0) are d
 k_p = 3 most frequent predicates over all views are embedded and averaged (the paper's rule; the
 reference weights all by softmax(count)).
 
-Endpoint: ``LLMConfig.base_url`` or ``$RELAGS_LLM_BASE_URL`` (e.g. ``https://api.openai.com/v1``),
-``POST {base}/chat/completions``; the API key comes from ``$RELAGS_LLM_API_KEY`` only and is never
-logged, cached, written or put in an exception. Retries with exponential backoff on 429 and 5xx
-(and on timeouts / connection errors), honouring ``Retry-After``; responses are cached per run,
-keyed by the SHA-256 of the request body.
+Endpoint: ``LLMConfig.base_url``, else ``$RELAGS_LLM_BASE_URL``, else ``llm.base_url`` of the
+settings file (e.g. ``https://api.openai.com/v1``), ``POST {base}/chat/completions``. The API key
+comes from ``$RELAGS_LLM_API_KEY``, else ``llm.api_key`` of the settings file
+(:func:`relags.config.read_settings`: ``$RELAGS_SETTINGS`` or ``~/.config/relags/settings.yaml``,
+mode 600), never from a run config. It is never logged, cached, written or put in an exception;
+it is sent only to the configured host: redirects are not followed, a URL carrying credentials is
+refused, and a key is not sent over plain ``http`` except to a loopback address. Retries with
+exponential backoff on 429 and 5xx (and on timeouts / connection errors), honouring
+``Retry-After``; responses are cached per run, keyed by the SHA-256 of the request body.
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ import os
 import re
 import time
 import urllib.error
+import urllib.parse
 import urllib.request
 from collections import Counter
 from dataclasses import dataclass, field
@@ -276,10 +281,57 @@ class ResponseCache:
     def put(self, key: str, content: str) -> None:
         self._mem[key] = content
         if self.folder is not None:
-            self.folder.mkdir(parents=True, exist_ok=True)
-            tmp = self.folder / f"{key}.{os.getpid()}.tmp"
-            tmp.write_text(json.dumps({"content": content}))
-            tmp.replace(self.folder / f"{key}.json")
+            from relags.io._atomic import atomic_write
+
+            with atomic_write(self.folder / f"{key}.json", "w") as fh:  # never a half entry
+                fh.write(json.dumps({"content": content}))
+
+
+class _Secret:
+    """A string that does not show itself: ``repr``/``str`` give ``'<secret>'`` and it refuses to be pickled."""
+
+    __slots__ = ("_value",)
+
+    def __init__(self, value: str):
+        self._value = value
+
+    def reveal(self) -> str:
+        return self._value
+
+    def __repr__(self) -> str:
+        return "<secret>"
+
+    __str__ = __repr__
+
+    def __reduce__(self):
+        raise TypeError("an API key is not pickled")
+
+
+class _NoRedirect(urllib.request.HTTPRedirectHandler):
+    """Redirects are not followed: urllib would send the Authorization header to the new host."""
+
+    def redirect_request(self, req, fp, code, msg, headers, newurl):
+        return None
+
+
+_OPENER = urllib.request.build_opener(_NoRedirect)
+_LOOPBACK = {"localhost", "127.0.0.1", "::1"}
+
+
+def _public_url(url: str) -> str:
+    """``url`` without its query and fragment (what error messages show)."""
+    u = urllib.parse.urlsplit(url)
+    return urllib.parse.urlunsplit((u.scheme, u.netloc, u.path, "", ""))
+
+
+def _check_endpoint(base_url: str, has_key: bool) -> None:
+    u = urllib.parse.urlsplit(base_url)
+    if u.scheme not in ("http", "https") or not u.hostname:
+        raise LLMError(None, "llm.base_url must be an http(s) URL such as https://api.openai.com/v1")
+    if u.username is not None or u.password is not None:
+        raise LLMError(None, f"llm.base_url must not carry credentials: put the key in ${ENV_API_KEY} or the settings file")
+    if has_key and u.scheme == "http" and u.hostname not in _LOOPBACK and not u.hostname.startswith("127."):
+        raise LLMError(None, f"refusing to send the API key over plain http to {u.hostname}: use https")
 
 
 class ChatClient:
@@ -299,25 +351,35 @@ class ChatClient:
         sleep: Callable[[float], None] = time.sleep,
     ):
         if not base_url:
-            raise LLMError(None, f"no LLM endpoint: set llm.base_url or ${ENV_BASE_URL}")
-        self.url = base_url.rstrip("/") + "/chat/completions"
+            raise LLMError(None, f"no LLM endpoint: set llm.base_url, ${ENV_BASE_URL} or llm.base_url in the settings file")
+        _check_endpoint(base_url, bool(api_key))
+        base, _, query = base_url.partition("?")
+        self.url = base.rstrip("/") + "/chat/completions" + (f"?{query}" if query else "")
         self.model = model
-        self._key = api_key
+        self._key = _Secret(api_key) if api_key else None
         self.timeout, self.retries, self.backoff, self.max_backoff = timeout, retries, backoff, max_backoff
         self.cache = cache if cache is not None else ResponseCache()
         self.sleep = sleep
         self.requests = 0  # HTTP requests actually sent
 
     def __repr__(self) -> str:  # never show the key
-        return f"ChatClient(url={self.url!r}, model={self.model!r})"
+        return f"ChatClient(url={_public_url(self.url)!r}, model={self.model!r})"
 
     @classmethod
     def from_config(cls, cfg, cache: ResponseCache | None = None) -> "ChatClient":
-        """From an :class:`relags.config.LLMConfig` plus ``$RELAGS_LLM_BASE_URL`` / ``$RELAGS_LLM_API_KEY``."""
-        return cls(
-            cfg.base_url or os.environ.get(ENV_BASE_URL, ""), cfg.model, api_key=os.environ.get(ENV_API_KEY) or None,
-            timeout=cfg.timeout_s, retries=cfg.retries, cache=cache,
-        )
+        """From an :class:`relags.config.LLMConfig`, the environment and the settings file.
+
+        Base URL: ``cfg.base_url``, ``$RELAGS_LLM_BASE_URL``, then the settings file's
+        ``llm.base_url``. Key: ``$RELAGS_LLM_API_KEY``, then the settings file's ``llm.api_key``.
+        The settings file is read only when the environment leaves something unset.
+        """
+        base_url, key = cfg.base_url or os.environ.get(ENV_BASE_URL, ""), os.environ.get(ENV_API_KEY) or None
+        if not base_url or key is None:
+            from relags.config import read_settings
+
+            llm = read_settings().get("llm", {})
+            base_url, key = base_url or llm.get("base_url", ""), key or llm.get("api_key") or None
+        return cls(base_url, cfg.model, api_key=key, timeout=cfg.timeout_s, retries=cfg.retries, cache=cache)
 
     def complete(self, body: dict) -> str:
         """The assistant message content for a request body (cached; retried on 429/5xx/timeouts)."""
@@ -327,27 +389,30 @@ class ChatClient:
             return hit
         data = json.dumps(body).encode()
         headers = {"Content-Type": "application/json"}
-        if self._key:
-            headers["Authorization"] = "Bearer " + self._key
+        if self._key is not None:
+            headers["Authorization"] = "Bearer " + self._key.reveal()
+        where = _public_url(self.url)
         last = ""
         for attempt in range(self.retries + 1):
             req = urllib.request.Request(self.url, data=data, headers=headers, method="POST")
             wait = min(self.max_backoff, self.backoff * 2**attempt)
             try:
                 self.requests += 1
-                with urllib.request.urlopen(req, timeout=self.timeout) as resp:
+                with _OPENER.open(req, timeout=self.timeout) as resp:
                     payload = json.loads(resp.read().decode("utf-8"))
                 content = payload["choices"][0]["message"]["content"]
                 if not isinstance(content, str):
-                    raise LLMError(self.url, "chat-completions reply has no text content")
+                    raise LLMError(where, "chat-completions reply has no text content")
                 self.cache.put(key, content)
                 return content
             except urllib.error.HTTPError as e:
                 code = e.code
                 retry_after = e.headers.get("Retry-After") if e.headers else None
                 e.close()
+                if 300 <= code < 400:
+                    raise LLMError(where, f"endpoint answered with a redirect (HTTP {code}), which is not followed: set llm.base_url to the final URL") from None
                 if code != 429 and not 500 <= code < 600:
-                    raise LLMError(self.url, f"endpoint refused the request: HTTP {code}") from None
+                    raise LLMError(where, f"endpoint refused the request: HTTP {code}") from None
                 last = f"HTTP {code}"
                 if retry_after:
                     try:
@@ -357,12 +422,12 @@ class ChatClient:
             except (urllib.error.URLError, TimeoutError, ConnectionError) as e:
                 reason = getattr(e, "reason", e)
                 last = f"{type(reason).__name__}"
-            except (json.JSONDecodeError, KeyError, IndexError, TypeError):
-                raise LLMError(self.url, "endpoint reply is not a chat-completions JSON object") from None
+            except (json.JSONDecodeError, KeyError, IndexError, TypeError, UnicodeDecodeError):
+                raise LLMError(where, "endpoint reply is not a chat-completions JSON object") from None
             if attempt < self.retries:
                 logger.warning("LLM request failed (%s); retry %d/%d in %.1f s", last, attempt + 1, self.retries, wait)
                 self.sleep(wait)
-        raise LLMError(self.url, f"LLM request failed after {self.retries + 1} attempts ({last})")
+        raise LLMError(where, f"LLM request failed after {self.retries + 1} attempts ({last})")
 
 
 # ----------------------------------------------------------------------------------------------

@@ -21,7 +21,6 @@ import hashlib
 import json
 import logging
 import math
-import os
 import platform
 import time
 from dataclasses import asdict, dataclass
@@ -332,7 +331,9 @@ def save_model(result: TrainResult, encoder, out: str | Path, dataset: dict, hol
     if holdout is not None:
         meta["metrics"]["holdout"] = _recall_json(holdout)
     path = out.with_suffix(".json")
-    tmp = path.with_name(path.name + f".{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(meta, indent=1, default=float))
-    tmp.replace(path)
+    from relags.io._atomic import atomic_write
+
+    text = json.dumps(meta, indent=1, default=float)
+    with atomic_write(path, "w") as fh:
+        fh.write(text)
     return path

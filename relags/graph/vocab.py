@@ -64,7 +64,7 @@ def predicate_embeddings(encoder, names: Sequence[str] = PREDICATES_3DSSG) -> np
     emb = None
     if path.is_file():
         try:
-            loaded = np.load(path)
+            loaded = np.load(path, allow_pickle=False)  # a cache file is never unpickled
             if loaded.shape == (len(names), encoder.dim):
                 emb = loaded.astype(np.float32)
         except (OSError, ValueError):
@@ -73,9 +73,10 @@ def predicate_embeddings(encoder, names: Sequence[str] = PREDICATES_3DSSG) -> np
         emb = np.asarray(encoder.encode(list(names)), np.float32)
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_name(path.name + f".{os.getpid()}.tmp.npy")
-            np.save(tmp, emb)
-            tmp.replace(path)
+            from relags.io._atomic import atomic_write
+
+            with atomic_write(path) as fh:  # ``.<name>.*.tmp`` + fsync + rename: never a half array
+                np.save(fh, emb, allow_pickle=False)
         except OSError:
             logger.warning("cannot write predicate cache %s", path)
     _MEMO[key] = emb

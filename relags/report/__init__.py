@@ -18,9 +18,10 @@ from pathlib import Path
 import pandas as pd
 
 from relags import artifacts as A
+from relags.io._atomic import atomic_write
 from relags.report import plots
 from relags.report.paper import PAPER_DATASETS
-from relags.report.tables import ablation_tables, markdown, paper_tables, per_scene_table, timing_table
+from relags.report.tables import ablation_tables, markdown, paper_tables, per_scene_table, timing_table, undefined_table
 
 __all__ = ["write_report", "load_run"]
 
@@ -55,6 +56,9 @@ def write_report(run_dir: str | Path) -> Path:
     ps = per_scene_table(metrics)
     if not ps.empty:
         sections.append(("Per scene (default variant)", ps))
+    und = undefined_table(metrics)
+    if not und.empty:
+        sections.append(("Undefined metrics (NaN) and why", und))
     sections.append(("Timings and peak memory per stage", timing_table(timings)))
     if not failures.empty:
         sections.append(("Failures", failures[["dataset", "scene", "variant", "stage", "error", "reason"]]))
@@ -63,7 +67,8 @@ def write_report(run_dir: str | Path) -> Path:
     for old in tables_dir.glob("*.csv"):  # tables of an earlier report of this run folder
         old.unlink()
     for title, df in sections:
-        df.to_csv(tables_dir / f"{_slug(title)}.csv", index=False)
+        with atomic_write(tables_dir / f"{_slug(title)}.csv", "w") as fh:  # a killed report leaves no half file
+            df.to_csv(fh, index=False)
     pngs = {
         "per-scene results": plots.per_scene_bars(metrics, run_dir / "plots" / "per_scene.png") if not metrics.empty else None,
         "recall curves": plots.recall_curves(metrics, run_dir / "plots" / "recall_curves.png") if not metrics.empty else None,
@@ -74,9 +79,12 @@ def write_report(run_dir: str | Path) -> Path:
     for title, df in sections:
         md += [f"## {title}", "", markdown(df), ""]
     md += [f"![{k}](plots/{f})" for k, f in zip(pngs, ("per_scene.png", "recall_curves.png", "timings.png")) if pngs[k]]
-    (run_dir / "benchmark.md").write_text("\n".join(md) + "\n")
+    with atomic_write(run_dir / "benchmark.md", "w") as fh:
+        fh.write("\n".join(md) + "\n")
     out = run_dir / "benchmark.html"
-    out.write_text(_html(info, head, sections, pngs))
+    html = _html(info, head, sections, pngs)
+    with atomic_write(out, "w") as fh:
+        fh.write(html)
     return out
 
 

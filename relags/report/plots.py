@@ -27,8 +27,10 @@ def _save(fig, path: Path) -> bytes:
     fig.savefig(buf, format="png", dpi=110, bbox_inches="tight", metadata={"Software": None})
     _plt().close(fig)
     data = buf.getvalue()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_bytes(data)
+    from relags.io._atomic import atomic_write
+
+    with atomic_write(path) as fh:  # temporary file + rename: a killed report leaves no half PNG
+        fh.write(data)
     return data
 
 

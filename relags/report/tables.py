@@ -103,6 +103,28 @@ def per_scene_table(metrics: pd.DataFrame, variant: str = "default") -> pd.DataF
     return m.pivot_table(index="scene", columns="label", values="value", aggfunc="first", dropna=False).reset_index()
 
 
+def undefined_table(metrics: pd.DataFrame) -> pd.DataFrame:
+    """The metric values that are NaN (undefined for their scene) with the reason ``note`` gives.
+
+    A NaN without a note (metrics written before the column existed) shows "not recorded".
+    """
+    cols = ["scene", "variant", "task", "metric", "note"]
+    if metrics.empty or "value" not in metrics:
+        return pd.DataFrame(columns=cols)
+    m = metrics[metrics["value"].isna()]
+    notes = m["note"] if "note" in m else pd.Series(None, index=m.index, dtype=object)
+    return pd.DataFrame(
+        {
+            "scene": m.get("scene", ""),
+            "variant": m.get("variant", ""),
+            "task": m["task"],
+            "metric": [metric_label(a, k) for a, k in zip(m["metric"], m["k"])],
+            "note": [n if isinstance(n, str) and n else "not recorded" for n in notes],
+        },
+        columns=cols,
+    ).reset_index(drop=True)
+
+
 def timing_table(timings: pd.DataFrame) -> pd.DataFrame:
     """Per stage: mean and total seconds over scene runs, max peak RSS (MiB), runs."""
     if timings.empty:

@@ -258,7 +258,7 @@ def test_scannetpp_with_the_synthetic_keys_reads_a_label_matrix_over_gaussians(t
 def test_a_scene_without_ground_truth_gives_an_empty_frame(tmp_path):
     inputs = SceneInputs(SceneRef("synthetic", "s", tmp_path), tmp_path / "x.ply", tmp_path)
     m = evaluate_scene("synthetic", inputs, None, RunConfig())
-    assert list(m.columns) == ["task", "metric", "k", "value"] and len(m) == 0
+    assert list(m.columns) == ["task", "metric", "k", "value", "note"] and len(m) == 0
 
 
 def test_3dssg_pairs_matched_below_the_top_level_use_the_edge_between_their_top_level_ancestors(tmp_path, enc):

@@ -59,3 +59,22 @@ def test_scannet_scene_scores_ignore_low_opacity_gaussians_and_take_argmax_cosin
     m, a = scannet_scene_scores(feats, np.ones(4), gt, emb, [1, 2, 3])
     # class 3: TP 1, FN 1 -> IoU 1/2, acc 1/2; class 1: TP 1, FP 1 -> IoU 1/2
     assert m == pytest.approx((0.5 + 1 + 0.5) / 3) and a == pytest.approx((1 + 1 + 0.5) / 3)
+
+
+def test_classifying_clusters_then_indexing_equals_classifying_every_gaussian():
+    """What eval_scannet does (one prediction per cluster) equals scannet_scene_scores per Gaussian."""
+    from relags.eval.semantic import predict_classes, scannet_scene_scores, semantic_miou
+
+    rng = np.random.default_rng(4)
+    feats = rng.normal(size=(30, 8)).astype(np.float32)
+    feats[3] = feats[7]  # identical clusters, and one never seen
+    feats[5] = 0
+    emb = rng.normal(size=(6, 8)).astype(np.float32)
+    ids = [3, 5, 7, 9, 11, 13]
+    lab = rng.integers(0, 30, 2000)
+    gt = rng.choice([0, 3, 5, 7, 9, 11, 13, 40], 2000)
+    opac = rng.uniform(0, 1, 2000).astype(np.float32)
+    want = scannet_scene_scores(feats[lab], opac, gt, emb, ids, 0.1)
+    ok = opac >= 0.1
+    got = semantic_miou(predict_classes(feats, emb, ids)[lab[ok]], gt[ok], ids)
+    assert got == want
