@@ -3,6 +3,15 @@ peak RSS, and the speed ratio against the straightforward vectorised torch path 
 (``device="torch-cpu"``: dense [tiles, chunk, 256] tensors, no per-row spans or per-pixel skipping),
 measured in the same run. Also ``max_contribution`` over many views, with RSS before and after.
 
+The reference needs minutes per 1M-Gaussian view at 1000×700, so it is compared on two smaller
+views of the SAME scene, both paths rendering exactly the same image (all N Gaussians projected):
+  * "scaled": the whole view at ``--ref-scale`` times the resolution (same field of view). The
+    Gaussians shrink to a few pixels, so this weighs the per-Gaussian work (projection, sort, binning).
+  * "crop": a ``--ref-scale`` × ``--ref-scale`` window at the centre of the full-resolution view
+    (same focal length, principal point shifted): the full pixel density of the real view, so this
+    weighs the per-pixel blending; most Gaussians are culled outside the window.
+Both wall-clock and process CPU times are given (the CPU-time ratio is steadier on a shared machine).
+
     NUMBA_NUM_THREADS=2 .venv/bin/python benchmarks/raster.py                  # 1M Gaussians, 1000×700, 200 views
     NUMBA_NUM_THREADS=2 .venv/bin/python benchmarks/raster.py --n 200000 --views 20
 
@@ -23,6 +32,14 @@ import numpy as np
 def rss_mib() -> float:
     """Peak resident set size of this process so far (MiB)."""
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def rss_now_mib() -> float:
+    """Current resident set size (MiB; Linux /proc, else the peak)."""
+    try:
+        return int(Path("/proc/self/statm").read_text().split()[1]) * resource.getpagesize() / 2**20
+    except OSError:
+        return rss_mib()
 
 
 def generated_scene(n: int, seed: int = 0):
@@ -52,13 +69,15 @@ def footprint_pixels(scene, cam) -> int:
     return int(((r[:, 1] - r[:, 0] + 1) * (r[:, 3] - r[:, 2] + 1)).sum())
 
 
-def timed(fn, reps: int) -> float:
-    ts = []
+def timed(fn, reps: int) -> tuple[float, float]:
+    """Median wall-clock and median process CPU seconds of ``reps`` calls."""
+    ts, cs = [], []
     for _ in range(reps):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         fn()
         ts.append(time.perf_counter() - t)
-    return float(np.median(ts))
+        cs.append(time.process_time() - c)
+    return float(np.median(ts)), float(np.median(cs))
 
 
 def scaled_camera(cam, f: float):
@@ -70,28 +89,38 @@ def scaled_camera(cam, f: float):
     return Camera(cam.viewmat, K, max(1, round(cam.width * f)), max(1, round(cam.height * f)), cam.name)
 
 
+def cropped_camera(cam, f: float):
+    """The centre window of ``f`` times the width and height, at full resolution (same focal length)."""
+    from relags.scene import Camera
+
+    w, h = max(1, round(cam.width * f)), max(1, round(cam.height * f))
+    K = np.array(cam.K, np.float64)
+    K[0, 2] -= (cam.width - w) // 2
+    K[1, 2] -= (cam.height - h) // 2
+    return Camera(cam.viewmat, K, w, h, cam.name)
+
+
 def bench_view(name, scene, cam, reps, ref_scale: float):
     from relags.render import rasterize
 
     rasterize(scene, cam, color=True, max_weight=True)  # warm-up (numba cache load / compile)
-    t_col = timed(lambda: rasterize(scene, cam, color=True), reps)
-    c_mw = time.process_time()
-    t_mw = timed(lambda: rasterize(scene, cam, color=False, max_weight=True), reps)
-    c_mw = (time.process_time() - c_mw) / reps
+    t_col, c_col = timed(lambda: rasterize(scene, cam, color=True), reps)
+    t_mw, c_mw = timed(lambda: rasterize(scene, cam, color=False, max_weight=True), reps)
     fp = footprint_pixels(scene, cam)
-    print(f"{name}: N={scene.n} {cam.width}x{cam.height}  colour {1e3 * t_col:.0f} ms  max-weight {1e3 * t_mw:.0f} ms"
-          f" (CPU time {1e3 * c_mw:.0f} ms)  footprint evals {fp / 1e6:.1f} M = {fp / t_mw / 1e6:.0f} M/s"
-          f"  peak RSS {rss_mib():.0f} MiB", flush=True)
-    if ref_scale > 0:
-        # the vectorised reference is slow: compare both on the same view at reduced resolution
-        small = scaled_camera(cam, ref_scale)
+    print(f"{name}: N={scene.n} {cam.width}x{cam.height}  colour {1e3 * t_col:.0f} ms (CPU {1e3 * c_col:.0f} ms)"
+          f"  max-weight {1e3 * t_mw:.0f} ms (CPU {1e3 * c_mw:.0f} ms)  footprint evals {fp / 1e6:.1f} M"
+          f" = {fp / t_mw / 1e6:.0f} M/s  peak RSS {rss_mib():.0f} MiB", flush=True)
+    if ref_scale <= 0:
+        return
+    for how, small in (("scaled", scaled_camera(cam, ref_scale)), ("crop", cropped_camera(cam, ref_scale))):
         n_col = timed(lambda: rasterize(scene, small, color=True), reps)
         n_mw = timed(lambda: rasterize(scene, small, color=False, max_weight=True), reps)
         r_col = timed(lambda: rasterize(scene, small, color=True, device="torch-cpu"), 1)
         r_mw = timed(lambda: rasterize(scene, small, color=False, max_weight=True, device="torch-cpu"), 1)
-        print(f"  at {small.width}x{small.height}: numba colour {1e3 * n_col:.0f} ms, max-weight {1e3 * n_mw:.0f} ms; "
-              f"vectorised torch-cpu reference colour {1e3 * r_col:.0f} ms ({r_col / n_col:.0f}x), "
-              f"max-weight {1e3 * r_mw:.0f} ms ({r_mw / n_mw:.0f}x)   peak RSS {rss_mib():.0f} MiB", flush=True)
+        print(f"  {how} {small.width}x{small.height}: numba colour {1e3 * n_col[0]:.0f} ms, max-weight "
+              f"{1e3 * n_mw[0]:.0f} ms; torch-cpu reference colour {1e3 * r_col[0]:.0f} ms, max-weight "
+              f"{1e3 * r_mw[0]:.0f} ms; ratio wall {r_col[0] / n_col[0]:.0f}x / {r_mw[0] / n_mw[0]:.0f}x, "
+              f"CPU {r_col[1] / n_col[1]:.0f}x / {r_mw[1] / n_mw[1]:.0f}x   peak RSS {rss_mib():.0f} MiB", flush=True)
 
 
 def main() -> None:
@@ -102,7 +131,7 @@ def main() -> None:
     ap.add_argument("--views", type=int, default=200, help="views for max_contribution")
     ap.add_argument("--reps", type=int, default=3, help="repetitions per timing (median)")
     ap.add_argument("--ref-scale", type=float, default=0.25,
-                    help="resolution factor of the view used for the torch-cpu comparison (0 = skip it)")
+                    help="size factor of the scaled and cropped views of the torch-cpu comparison (0 = skip it)")
     ap.add_argument("--garden", type=Path, default=Path(__file__).resolve().parents[2] / "shared/data/real/garden_sfm.npz")
     args = ap.parse_args()
 
@@ -119,15 +148,15 @@ def main() -> None:
     print(f"generated scene ready, peak RSS {rss_mib():.0f} MiB", flush=True)
     bench_view("generated", scene, cams[0], args.reps, args.ref_scale)
 
-    k = max(1, args.views // 10)
+    k = min(2, args.views)
     max_contribution(scene, cams[:k])
-    rss_k = rss_mib()
+    rss_k, now_k = rss_mib(), rss_now_mib()
     t, c = time.perf_counter(), time.process_time()
     w = max_contribution(scene, cams)
     total, cpu = time.perf_counter() - t, time.process_time() - c
     print(f"max_contribution over {args.views} views: {total:.1f} s wall ({1e3 * total / args.views:.0f} ms/view), "
-          f"{cpu:.1f} s CPU; peak RSS after {k} views {rss_k:.0f} MiB, after {args.views} more {rss_mib():.0f} MiB; "
-          f"kept at 5e-4: {(w > 5e-4).mean():.3f}", flush=True)
+          f"{cpu:.1f} s CPU; RSS after {k} views {now_k:.0f} MiB (peak {rss_k:.0f}), after {args.views} more "
+          f"{rss_now_mib():.0f} MiB (peak {rss_mib():.0f}); kept at 5e-4: {(w > 5e-4).mean():.3f}", flush=True)
 
     if args.garden.exists():
         import sys

@@ -16,7 +16,13 @@ all implement exactly this, in float64):
   empty footprint, a centre depth ≤ near, a non-positive 2D covariance determinant or (2DGS) a 3σ
   disc crossing the camera's principal plane is culled.
 
-A splat is evaluated only at pixels of its footprint; outside it contributes nothing.
+A splat is evaluated only at pixels of its footprint; outside it contributes nothing. The numba
+path also drops Gaussians with o < 1/255 before binning (α ≤ o can never pass the α ≥ 1/255 test),
+which changes no output.
+
+The numba set-up (:func:`setup_3dgs`, :func:`setup_2dgs`) does projection, culling, the footprint
+and the SH colour (only when colour is asked) in one parallel pass, in float64, writing into
+buffers that the caller reuses from view to view.
 
 Blending (``_cpu.raster_tiles``, ``_torch``, the reference): α = min(0.99, o·exp(−½ dᵀΣ'⁻¹d)) for
 3DGS; for 2DGS ρ = min(u² + v², 2‖d‖²) with (u, v) the ray–splat intersection in the surfel's
@@ -35,6 +41,8 @@ import math
 
 import numba as nb
 import numpy as np
+
+from relags.render._sh import sh_channel, view_dir
 
 LOWPASS = 0.3
 """3DGS: added to the diagonal of the 2D covariance (pixels²)."""
@@ -81,77 +89,6 @@ def _cam_point(viewmat: np.ndarray, p0: float, p1: float, p2: float, out: np.nda
         out[r] = viewmat[r, 0] * p0 + viewmat[r, 1] * p1 + viewmat[r, 2] * p2 + viewmat[r, 3]
 
 
-@nb.njit(parallel=True, cache=True)
-def project_3dgs(means, scales, quats, viewmat, K, width, height, near):
-    """EWA projection of 3D Gaussians.
-
-    Args:
-        means: (N, 3) float32; scales: (N, 3) float32 activated; quats: (N, 4) float32 (w, x, y, z).
-        viewmat: (4, 4) float64 world-to-camera; K: (3, 3) float64.
-
-    Returns:
-        depth (N,) float32 view depth of every centre; rect (N, 4) int32 inclusive footprint
-        (u0, u1, v0, v1), u0 > u1 when culled; mean2d (N, 2) float64; params (N, 9) float64 whose
-        first three entries are the conic (a, b, c) of the inverse low-passed covariance.
-    """
-    n = means.shape[0]
-    depth = np.empty(n, np.float32)
-    rect = np.empty((n, 4), np.int32)
-    mean2d = np.zeros((n, 2))
-    params = np.zeros((n, 9))
-    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
-    lim_x_lo = (-cx - FRUSTUM_MARGIN * width) / fx
-    lim_x_hi = (width - cx + FRUSTUM_MARGIN * width) / fx
-    lim_y_lo = (-cy - FRUSTUM_MARGIN * height) / fy
-    lim_y_hi = (height - cy + FRUSTUM_MARGIN * height) / fy
-    for i in nb.prange(n):
-        R = np.empty((3, 3))
-        pc = np.empty(3)
-        rect[i, 0], rect[i, 1], rect[i, 2], rect[i, 3] = 0, -1, 0, -1
-        _cam_point(viewmat, means[i, 0], means[i, 1], means[i, 2], pc)
-        z = pc[2]
-        depth[i] = z
-        if not (z > near):
-            continue
-        _quat_to_rot(quats[i, 0], quats[i, 1], quats[i, 2], quats[i, 3], R)
-        # M = R·S; covariance in world = M Mᵀ; T = J·W (2×3); Σ2D = (T M)(T M)ᵀ.
-        txz = min(max(pc[0] / z, lim_x_lo), lim_x_hi)
-        tyz = min(max(pc[1] / z, lim_y_lo), lim_y_hi)
-        j00, j02 = fx / z, -fx * txz / z
-        j11, j12 = fy / z, -fy * tyz / z
-        a = 0.0
-        b = 0.0
-        c = 0.0
-        for k in range(3):
-            # column k of W·R·S
-            s = scales[i, k]
-            w0 = (viewmat[0, 0] * R[0, k] + viewmat[0, 1] * R[1, k] + viewmat[0, 2] * R[2, k]) * s
-            w1 = (viewmat[1, 0] * R[0, k] + viewmat[1, 1] * R[1, k] + viewmat[1, 2] * R[2, k]) * s
-            w2 = (viewmat[2, 0] * R[0, k] + viewmat[2, 1] * R[1, k] + viewmat[2, 2] * R[2, k]) * s
-            t0 = j00 * w0 + j02 * w2
-            t1 = j11 * w1 + j12 * w2
-            a += t0 * t0
-            b += t0 * t1
-            c += t1 * t1
-        a += LOWPASS
-        c += LOWPASS
-        det = a * c - b * b
-        if not (det > 0.0):
-            continue
-        mx = fx * pc[0] / z + cx
-        my = fy * pc[1] / z + cy
-        rx = math.ceil(3.0 * math.sqrt(a))
-        ry = math.ceil(3.0 * math.sqrt(c))
-        u0, u1 = _pixel_range(mx, rx, width)
-        v0, v1 = _pixel_range(my, ry, height)
-        if u0 > u1 or v0 > v1:
-            continue
-        rect[i, 0], rect[i, 1], rect[i, 2], rect[i, 3] = u0, u1, v0, v1
-        mean2d[i, 0], mean2d[i, 1] = mx, my
-        params[i, 0], params[i, 1], params[i, 2] = c / det, -b / det, a / det
-    return depth, rect, mean2d, params
-
-
 @nb.njit(inline="always", cache=True)
 def _conic_extent(r0: float, r1: float, r2: float, s0: float, s1: float, s2: float) -> tuple[float, float, float]:
     """Centre, half-extent and the dual-conic entry C*_22 of one image axis of a projected disc.
@@ -170,22 +107,133 @@ def _conic_extent(r0: float, r1: float, r2: float, s0: float, s1: float, s2: flo
     return centre, ext, c22
 
 
+REC_3DGS = 8
+"""3DGS record columns: mx, my, conic (a, b, c) of the inverse low-passed covariance, q = exp(−a), o, lo."""
+REC_2DGS = 13
+"""2DGS record columns: mx, my, the row-major 3×3 matrix M (surfel (u, v, 1) → homogeneous pixel), o, lo."""
+ALPHA_MIN = 1.0 / 255.0
+
+
+@nb.njit(inline="always", cache=True)
+def _finish(i, o, mx, my, rx, ry, width, height, rect, rec, col0, do_color, means, sh, campos):
+    """Footprint rectangle, the shared record columns (mx, my, o, lo) and the SH colour of Gaussian i.
+
+    lo = log(1/(255·o)) − 1e-3 is the exponent below which α < 1/255. Returns False when culled.
+    """
+    u0, u1 = _pixel_range(mx, rx, width)
+    v0, v1 = _pixel_range(my, ry, height)
+    if u0 > u1 or v0 > v1:
+        return False
+    rect[i, 0], rect[i, 1], rect[i, 2], rect[i, 3] = u0, u1, v0, v1
+    rec[i, 0], rec[i, 1] = mx, my
+    rec[i, col0 - 2] = o
+    rec[i, col0 - 1] = math.log(ALPHA_MIN / o) - 1e-3
+    if do_color:
+        _sh_color(means, sh, campos, i, rec, col0)
+    return True
+
+
+@nb.njit(inline="always", cache=True)
+def _sh_color(means, sh, campos, i, rec, col0):
+    """rec[i, col0:col0 + 3] = max(0, 0.5 + Σ_k c_k Y_k(dir)), dir = normalise(centre − camera centre)."""
+    k = sh.shape[1]
+    dx, dy, dz = view_dir(means, campos, i)
+    for c in range(3):
+        rec[i, col0 + c] = sh_channel(sh, i, c, k, dx, dy, dz)
+
+
 @nb.njit(parallel=True, cache=True)
-def project_2dgs(means, scales, quats, viewmat, K, width, height, near):
-    """Projection of 2D Gaussian surfels (ray–splat intersection set-up).
+def setup_3dgs(means, scales, quats, opac, sh, viewmat, K, campos, width, height, near, do_color, depth, rect, rec):
+    """EWA projection of 3D Gaussians, culling and (optionally) SH colour in one parallel pass.
 
     Args:
-        means: (N, 3) float32; scales: (N, 2) float32 activated; quats: (N, 4) float32 (w, x, y, z).
+        means: (N, 3) float32; scales: (N, 3) float32 activated; quats: (N, 4) float32 (w, x, y, z);
+        opac: (N,) float32; sh: (N, K, 3) float32 (read only when ``do_color``).
+        viewmat: (4, 4) float64 world-to-camera; K: (3, 3) float64; campos: (3,) float64 camera centre.
+        depth: (N,) float32 out, view depth of every centre.
+        rect: (N, 4) int32 out, inclusive footprint (u0, u1, v0, v1); u0 > u1 when culled.
+        rec: (N, ≥ REC_3DGS [+ 3]) float64 out, the record (:data:`REC_3DGS`, then r, g, b), written
+            for un-culled Gaussians only.
 
-    Returns:
-        As :func:`project_3dgs`, with params (N, 9) the row-major 3×3 matrix M mapping surfel
-        coordinates (u, v, 1) (u, v in units of the scales) to homogeneous pixel coordinates.
+    Besides the footprint rule, a Gaussian with o < 1/255 is culled: α ≤ o can never reach 1/255.
     """
     n = means.shape[0]
-    depth = np.empty(n, np.float32)
-    rect = np.empty((n, 4), np.int32)
-    mean2d = np.zeros((n, 2))
-    params = np.zeros((n, 9))
+    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+    lim_x_lo = (-cx - FRUSTUM_MARGIN * width) / fx
+    lim_x_hi = (width - cx + FRUSTUM_MARGIN * width) / fx
+    lim_y_lo = (-cy - FRUSTUM_MARGIN * height) / fy
+    lim_y_hi = (height - cy + FRUSTUM_MARGIN * height) / fy
+    v00, v01, v02, v03 = viewmat[0, 0], viewmat[0, 1], viewmat[0, 2], viewmat[0, 3]
+    v10, v11, v12, v13 = viewmat[1, 0], viewmat[1, 1], viewmat[1, 2], viewmat[1, 3]
+    v20, v21, v22, v23 = viewmat[2, 0], viewmat[2, 1], viewmat[2, 2], viewmat[2, 3]
+    for i in nb.prange(n):
+        rect[i, 0], rect[i, 1], rect[i, 2], rect[i, 3] = 0, -1, 0, -1
+        p0, p1, p2 = np.float64(means[i, 0]), np.float64(means[i, 1]), np.float64(means[i, 2])
+        x = v00 * p0 + v01 * p1 + v02 * p2 + v03
+        y = v10 * p0 + v11 * p1 + v12 * p2 + v13
+        z = v20 * p0 + v21 * p1 + v22 * p2 + v23
+        depth[i] = z
+        o = np.float64(opac[i])
+        if not (z > near) or not (o >= ALPHA_MIN):
+            continue
+        # rotation from the quaternion (normalised; zero -> identity)
+        qw, qx = np.float64(quats[i, 0]), np.float64(quats[i, 1])
+        qy, qz = np.float64(quats[i, 2]), np.float64(quats[i, 3])
+        qn = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+        if qn > 0.0:
+            qw, qx, qy, qz = qw / qn, qx / qn, qy / qn, qz / qn
+        else:
+            qw = 1.0
+        r00, r01, r02 = 1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qw * qz), 2.0 * (qx * qz + qw * qy)
+        r10, r11, r12 = 2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - qw * qx)
+        r20, r21, r22 = 2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy)
+        # M = R·S; covariance in world = M Mᵀ; T = J·W (2×3); Σ2D = (T M)(T M)ᵀ.
+        txz = min(max(x / z, lim_x_lo), lim_x_hi)
+        tyz = min(max(y / z, lim_y_lo), lim_y_hi)
+        j00, j02 = fx / z, -fx * txz / z
+        j11, j12 = fy / z, -fy * tyz / z
+        a = 0.0
+        b = 0.0
+        c = 0.0
+        for k in range(3):  # column k of W·R·S
+            s = np.float64(scales[i, k])
+            if k == 0:
+                c0, c1, c2 = r00, r10, r20
+            elif k == 1:
+                c0, c1, c2 = r01, r11, r21
+            else:
+                c0, c1, c2 = r02, r12, r22
+            w0 = (v00 * c0 + v01 * c1 + v02 * c2) * s
+            w1 = (v10 * c0 + v11 * c1 + v12 * c2) * s
+            w2 = (v20 * c0 + v21 * c1 + v22 * c2) * s
+            t0 = j00 * w0 + j02 * w2
+            t1 = j11 * w1 + j12 * w2
+            a += t0 * t0
+            b += t0 * t1
+            c += t1 * t1
+        a += LOWPASS
+        c += LOWPASS
+        det = a * c - b * b
+        if not (det > 0.0):
+            continue
+        mx = fx * x / z + cx
+        my = fy * y / z + cy
+        rx = math.ceil(3.0 * math.sqrt(a))
+        ry = math.ceil(3.0 * math.sqrt(c))
+        if not _finish(i, o, mx, my, rx, ry, width, height, rect, rec, REC_3DGS, do_color, means, sh, campos):
+            continue
+        ca = c / det
+        rec[i, 2], rec[i, 3], rec[i, 4] = ca, -b / det, a / det
+        rec[i, 5] = math.exp(-ca)
+
+
+@nb.njit(parallel=True, cache=True)
+def setup_2dgs(means, scales, quats, opac, sh, viewmat, K, campos, width, height, near, do_color, depth, rect, rec):
+    """Ray–splat set-up of 2D Gaussian surfels, culling and (optionally) SH colour in one parallel pass.
+
+    As :func:`setup_3dgs` with scales (N, 2) and the record :data:`REC_2DGS`.
+    """
+    n = means.shape[0]
     fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
     rmin = 3.0 * FILTER_2D
     for i in nb.prange(n):
@@ -196,9 +244,12 @@ def project_2dgs(means, scales, quats, viewmat, K, width, height, near):
         _cam_point(viewmat, means[i, 0], means[i, 1], means[i, 2], pc)
         z = pc[2]
         depth[i] = z
-        if not (z > near):
+        o = np.float64(opac[i])
+        if not (z > near) or not (o >= ALPHA_MIN):
             continue
-        _quat_to_rot(quats[i, 0], quats[i, 1], quats[i, 2], quats[i, 3], R)
+        qw, qx = np.float64(quats[i, 0]), np.float64(quats[i, 1])
+        qy, qz = np.float64(quats[i, 2]), np.float64(quats[i, 3])
+        _quat_to_rot(qw, qx, qy, qz, R)
         for k in range(3):
             if k < 2:
                 s = scales[i, k]
@@ -218,13 +269,8 @@ def project_2dgs(means, scales, quats, viewmat, K, width, height, near):
             continue
         rx = math.ceil(max(abs(ccx - mx) + ex, rmin))
         ry = math.ceil(max(abs(ccy - my) + ey, rmin))
-        u0, u1 = _pixel_range(mx, rx, width)
-        v0, v1 = _pixel_range(my, ry, height)
-        if u0 > u1 or v0 > v1:
+        if not _finish(i, o, mx, my, rx, ry, width, height, rect, rec, REC_2DGS, do_color, means, sh, campos):
             continue
-        rect[i, 0], rect[i, 1], rect[i, 2], rect[i, 3] = u0, u1, v0, v1
-        mean2d[i, 0], mean2d[i, 1] = mx, my
         for r in range(3):
             for k in range(3):
-                params[i, 3 * r + k] = M[r, k]
-    return depth, rect, mean2d, params
+                rec[i, 2 + 3 * r + k] = M[r, k]

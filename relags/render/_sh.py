@@ -6,6 +6,8 @@ usual real SH basis with the sign convention of 3DGS/plenoxels (Y_1 = −C1·y, 
 
 from __future__ import annotations
 
+import math
+
 import numba as nb
 import numpy as np
 
@@ -24,28 +26,35 @@ C3 = (
 
 
 @nb.njit(inline="always", cache=True)
-def _basis(x: float, y: float, z: float, out: np.ndarray, k: int) -> None:
-    """Write the first ``k`` SH basis values for unit direction (x, y, z) into ``out``."""
-    out[0] = C0
+def view_dir(means, campos, i):
+    """Unit direction camera centre → centre of Gaussian i (zero when they coincide)."""
+    dx = means[i, 0] - campos[0]
+    dy = means[i, 1] - campos[1]
+    dz = means[i, 2] - campos[2]
+    nrm = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if nrm > 0.0:
+        return dx / nrm, dy / nrm, dz / nrm
+    return dx, dy, dz
+
+
+@nb.njit(inline="always", cache=True)
+def sh_channel(sh, i, c, k, x, y, z):
+    """0.5 + Σ_k sh[i, k, c]·Y_k(x, y, z), clamped at 0 (the basis and signs above)."""
+    acc = 0.5 + C0 * sh[i, 0, c]
     if k > 1:
-        out[1] = -C1 * y
-        out[2] = C1 * z
-        out[3] = -C1 * x
+        acc += -C1 * y * sh[i, 1, c] + C1 * z * sh[i, 2, c] - C1 * x * sh[i, 3, c]
     if k > 4:
         xx, yy, zz = x * x, y * y, z * z
-        out[4] = C2[0] * x * y
-        out[5] = C2[1] * y * z
-        out[6] = C2[2] * (2.0 * zz - xx - yy)
-        out[7] = C2[3] * x * z
-        out[8] = C2[4] * (xx - yy)
+        acc += (C2[0] * x * y * sh[i, 4, c] + C2[1] * y * z * sh[i, 5, c]
+                + C2[2] * (2.0 * zz - xx - yy) * sh[i, 6, c] + C2[3] * x * z * sh[i, 7, c]
+                + C2[4] * (xx - yy) * sh[i, 8, c])  # fmt: skip
         if k > 9:
-            out[9] = C3[0] * y * (3.0 * xx - yy)
-            out[10] = C3[1] * x * y * z
-            out[11] = C3[2] * y * (4.0 * zz - xx - yy)
-            out[12] = C3[3] * z * (2.0 * zz - 3.0 * xx - 3.0 * yy)
-            out[13] = C3[4] * x * (4.0 * zz - xx - yy)
-            out[14] = C3[5] * z * (xx - yy)
-            out[15] = C3[6] * x * (xx - 3.0 * yy)
+            acc += (C3[0] * y * (3.0 * xx - yy) * sh[i, 9, c] + C3[1] * x * y * z * sh[i, 10, c]
+                    + C3[2] * y * (4.0 * zz - xx - yy) * sh[i, 11, c]
+                    + C3[3] * z * (2.0 * zz - 3.0 * xx - 3.0 * yy) * sh[i, 12, c]
+                    + C3[4] * x * (4.0 * zz - xx - yy) * sh[i, 13, c] + C3[5] * z * (xx - yy) * sh[i, 14, c]
+                    + C3[6] * x * (xx - 3.0 * yy) * sh[i, 15, c])  # fmt: skip
+    return max(acc, 0.0)
 
 
 @nb.njit(parallel=True, cache=True)
@@ -63,17 +72,7 @@ def sh_colors_kernel(means: np.ndarray, sh: np.ndarray, campos: np.ndarray, vali
     for i in nb.prange(n):
         if not valid[i]:
             continue
-        basis = np.empty(16)
-        dx = means[i, 0] - campos[0]
-        dy = means[i, 1] - campos[1]
-        dz = means[i, 2] - campos[2]
-        nrm = np.sqrt(dx * dx + dy * dy + dz * dz)
-        if nrm > 0.0:
-            dx, dy, dz = dx / nrm, dy / nrm, dz / nrm
-        _basis(dx, dy, dz, basis, k)
+        dx, dy, dz = view_dir(means, campos, i)
         for c in range(3):
-            acc = 0.5
-            for j in range(k):
-                acc += basis[j] * sh[i, j, c]
-            out[i, c] = max(acc, 0.0)
+            out[i, c] = sh_channel(sh, i, c, k, dx, dy, dz)
     return out

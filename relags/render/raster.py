@@ -8,6 +8,7 @@ shared by every path is documented in :mod:`relags.render._project`.
 from __future__ import annotations
 
 import logging
+import threading
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -15,14 +16,14 @@ import numba
 import numpy as np
 
 from relags.render import _cpu
-from relags.render._project import project_2dgs, project_3dgs
+from relags.render._project import REC_2DGS, REC_3DGS, setup_2dgs, setup_3dgs
 from relags.render._sh import sh_colors_kernel
 from relags.scene import Camera, GaussianScene
 
 log = logging.getLogger(__name__)
 
-TRACE_CHUNK_FLOATS = 1 << 22
-"""Bound on the per-pair float64 trace buffer (entries, 32 MiB): tiles are processed in chunks below this."""
+TRACE_CHUNK_FLOATS = 1 << 23
+"""Bound on the per-pair float32 trace buffer (entries, 32 MiB): tiles are processed in chunks below this."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -52,43 +53,107 @@ class RasterResult:
 
 @dataclass(frozen=True, eq=False)
 class Projected:
-    """Per-Gaussian screen set-up of one view (internal, shared by the CPU and torch paths)."""
+    """Per-Gaussian screen set-up of one view (:func:`project`).
 
-    depth: np.ndarray  # (N,) float32
-    rect: np.ndarray  # (N, 4) int32 inclusive footprint, u0 > u1 when culled
-    mean2d: np.ndarray  # (N, 2) float64
-    params: np.ndarray  # (N, 9) float64
-    order: np.ndarray  # (G,) int64 un-culled Gaussians by depth (stable)
+    Attributes:
+        depth: (N,) float32 view depth of every centre.
+        rect: (N, 4) int32 inclusive footprint (u0, u1, v0, v1), u0 > u1 when culled.
+        rec: (N, R) float64 the records of ``_project.setup_3dgs`` / ``setup_2dgs`` (rows of
+            culled Gaussians are undefined).
+        order: (G,) int64 un-culled Gaussians by float32 depth, ties by index.
+    """
+
+    depth: np.ndarray
+    rect: np.ndarray
+    rec: np.ndarray
+    order: np.ndarray
 
 
 def _as_f32(a: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float32)
 
 
+class _Workspace:
+    """Scratch buffers for N Gaussians of one kind, reused from view to view (first touching
+    ~100 MB of fresh pages per view would cost more than sorting); pair buffers grow on demand.
+    Contents are undefined between calls: results never alias them."""
+
+    def __init__(self, n: int, kind: str, color: bool):
+        if n >= 1 << 32:
+            raise ValueError(f"at most 2**32 - 1 Gaussians can be rasterised, got {n}")
+        self.kind = _cpu.KIND_3DGS if kind == "3dgs" else _cpu.KIND_2DGS
+        self.col0 = REC_3DGS if self.kind == _cpu.KIND_3DGS else REC_2DGS
+        self.color = color
+        self.depth = np.empty(n, np.float32)
+        self.rect = np.empty((n, 4), np.int32)
+        self.rec = np.empty((n, self.col0 + (3 if color else 0)))
+        self._pairs: dict[str, np.ndarray] = {}
+
+    def pairs(self, name: str, shape: tuple[int, ...], dtype) -> np.ndarray:
+        """A C-contiguous (shape) view of a reused buffer (contents undefined)."""
+        size = int(np.prod(shape))
+        buf = self._pairs.get(name)
+        if buf is None or buf.size < size:
+            buf = np.empty(max(size, int(1.25 * size), 1024), dtype)
+            self._pairs[name] = buf
+        return buf[:size].reshape(shape)
+
+    def setup(self, scene: GaussianScene, camera: Camera, near: float) -> None:
+        """Project every Gaussian into ``camera`` (depth, rect, records; SH colour if asked)."""
+        fn = setup_3dgs if self.kind == _cpu.KIND_3DGS else setup_2dgs
+        viewmat = np.ascontiguousarray(camera.viewmat, dtype=np.float64)
+        K = np.ascontiguousarray(camera.K, dtype=np.float64)
+        campos = np.ascontiguousarray(camera.center, dtype=np.float64)
+        sh = _as_f32(scene.sh) if self.color else np.zeros((scene.n, 1, 3), np.float32)
+        fn(_as_f32(scene.means), _as_f32(scene.scales), _as_f32(scene.quats), _as_f32(scene.opacities), sh,
+           viewmat, K, campos, int(camera.width), int(camera.height), float(near), self.color,
+           self.depth, self.rect, self.rec)  # fmt: skip
+
+    def bin(self, ntx: int, nty: int) -> tuple[np.ndarray, np.ndarray]:
+        """tile_off (T + 1,) and the tile lists (P,) uint64 keys, each in depth order, of the current view."""
+        keys = self.pairs("sortkey", (self.depth.shape[0],), np.uint64)
+        G = _cpu.make_keys(self.rect, self.depth.view(np.uint32), keys)
+        keys.sort()
+        n_blocks = max(1, min(4 * numba.get_num_threads(), G))
+        tiles = self.pairs("tiles", (G,), np.int64)
+        tile_off, cursor = _cpu.count_tiles(keys, G, self.rect, ntx, nty, n_blocks, tiles)
+        tile_key = self.pairs("key", (int(tile_off[-1]),), np.uint64)
+        _cpu.fill_tiles(keys, G, tiles, ntx, cursor, tile_key)
+        return tile_off, tile_key
+
+
+_local = threading.local()
+
+
+def _workspace(n: int, kind: str, color: bool) -> _Workspace:
+    """This thread's cached :class:`_Workspace` for (n, kind, color); the two most recent are kept."""
+    cache = getattr(_local, "cache", None)
+    if cache is None:
+        cache = _local.cache = {}
+    key = (n, kind, color)
+    ws = cache.pop(key, None) or _Workspace(n, kind, color)
+    cache[key] = ws  # most recent last
+    while len(cache) > 2:
+        cache.pop(next(iter(cache)))
+    return ws
+
+
 def project(scene: GaussianScene, camera: Camera, near: float = 0.2) -> Projected:
     """Project every Gaussian into ``camera``; culled ones get an empty footprint."""
-    fn = project_3dgs if scene.kind == "3dgs" else project_2dgs
-    viewmat = np.ascontiguousarray(camera.viewmat, dtype=np.float64)
-    K = np.ascontiguousarray(camera.K, dtype=np.float64)
-    depth, rect, mean2d, params = fn(
-        _as_f32(scene.means), _as_f32(scene.scales), _as_f32(scene.quats), viewmat, K,
-        int(camera.width), int(camera.height), float(near),
-    )  # fmt: skip
-    return Projected(depth, rect, mean2d, params, depth_order(depth, rect))
+    ws = _Workspace(scene.n, scene.kind, color=False)
+    ws.setup(scene, camera, near)
+    return Projected(ws.depth, ws.rect, ws.rec, depth_order(ws.depth, ws.rect))
 
 
 def depth_order(depth: np.ndarray, rect: np.ndarray) -> np.ndarray:
     """(G,) int64 indices of the un-culled Gaussians by float32 view depth, ties by index.
 
-    Sorting the uint64 keys (depth bits << 32 | index) is exact: the depths of un-culled
-    Gaussians are positive floats, whose IEEE bit patterns order like the values.
+    The order of the keys of ``_cpu.depth_key`` (what the tile lists are sorted by), here with a
+    stable sort of the depths (equal depths keep index order; −0.0 ties with +0.0).
     """
     valid = np.flatnonzero(rect[:, 0] <= rect[:, 1])
-    if valid.size and (valid[-1] >= 1 << 32 or not depth[valid].min() > 0):  # keys would not order: plain sort
-        return valid[np.argsort(depth[valid], kind="stable")].astype(np.int64)
-    key = (depth[valid].view(np.uint32).astype(np.uint64) << np.uint64(32)) | valid.astype(np.uint64)
-    key.sort()
-    return (key & np.uint64(0xFFFFFFFF)).astype(np.int64)
+    d = depth[valid].astype(np.float32) + np.float32(0.0)  # −0.0 + 0.0 = +0.0
+    return valid[np.argsort(d, kind="stable")].astype(np.int64)
 
 
 def sh_colors(scene: GaussianScene, camera: Camera, valid: np.ndarray | None = None) -> np.ndarray:
@@ -149,8 +214,12 @@ def rasterize(
     return _rasterize_cpu(scene, camera, color, dominant, max_weight, trace, background, near)
 
 
-def _rasterize_cpu(scene, camera, color, dominant, max_weight, trace, background, near) -> RasterResult:
-    """The numba path: project, sort, bin, blend (tile chunks when tracing), reduce per Gaussian."""
+def _rasterize_cpu(scene, camera, color, dominant, max_weight, trace, background, near, ws=None, mw_out=None):
+    """The numba path: set up, bin, blend (tile chunks when tracing), reduce per Gaussian.
+
+    ``ws`` reuses the buffers of an earlier view of the same scene; with ``mw_out`` the per-view max
+    weights are max-ed into that (N,) array instead of a new one (:func:`max_contribution`).
+    """
     H, W, n = int(camera.height), int(camera.width), scene.n
     do_trace = trace is not None
     if do_trace:
@@ -158,47 +227,53 @@ def _rasterize_cpu(scene, camera, color, dominant, max_weight, trace, background
     else:
         labels, codes = np.zeros((0, H, W), np.int32), np.zeros((0, 0), np.float32)
     S, Dc = labels.shape[0], codes.shape[1]
-    pr = project(scene, camera, near)
-    valid = np.zeros(n, np.bool_)
-    valid[pr.order] = True
-    colors = sh_colors(scene, camera, valid) if color else np.zeros((0, 3), np.float32)
-    packed, rect_s, colors_s = _cpu.pack(pr.order, pr.mean2d, pr.params, _as_f32(scene.opacities), pr.rect, colors)
+    ws = ws or _workspace(n, scene.kind, color)
+    ws.setup(scene, camera, near)
     ntx, nty = (W + _cpu.TILE - 1) // _cpu.TILE, (H + _cpu.TILE - 1) // _cpu.TILE
-    tile_off, tile_list, gptr, gpairs = _cpu.bin_tiles(rect_s, ntx, nty)
+    tile_off, tile_key = ws.bin(ntx, nty)
     n_pairs = int(tile_off[-1])
-    out_color = np.zeros((H, W, 3) if color else (0, 0, 3), np.float32)
-    out_T = np.ones((H, W), np.float32)
-    out_dom = np.full((H, W) if dominant else (0, 0), -1, np.int32)
-    out_domw = np.zeros((H, W) if dominant else (0, 0), np.float32)
-    pair_max = np.zeros(n_pairs if max_weight else 0, np.float32)
-    pair_count = np.zeros(n_pairs if do_trace else 0, np.int32)
+    n_parts = numba.get_num_threads()
+    out_color = np.empty((H, W, 3) if color else (0, 0, 3), np.float32)
+    out_T = np.empty((H, W), np.float32)
+    out_dom = np.empty((H, W) if dominant else (0, 0), np.int32)
+    out_domw = np.empty((H, W) if dominant else (0, 0), np.float32)
+    pair_max = ws.pairs("max", (n_pairs if max_weight else 0,), np.float32)
+    pair_count = ws.pairs("count", (n_pairs if do_trace else 0,), np.int32)
     trace_out = np.zeros((S, n, Dc), np.float32) if do_trace else None
-    cursor = gptr[:-1].copy()
-    kind = _cpu.KIND_3DGS if scene.kind == "3dgs" else _cpu.KIND_2DGS
-    for t0, t1 in _tile_chunks(tile_off, S * Dc) if do_trace else [(0, ntx * nty)]:
+    chunks = _tile_chunks(tile_off, S * Dc) if do_trace else [(0, ntx * nty)]
+    max_chunk = max((int(tile_off[t1] - tile_off[t0]) for t0, t1 in chunks), default=0) if do_trace else 0
+    pair_trace = ws.pairs("trace", (max_chunk, S, Dc), np.float32)
+    for t0, t1 in chunks:
         k0, k1 = int(tile_off[t0]), int(tile_off[t1])
-        pair_trace = np.zeros((k1 - k0 if do_trace else 0, S, Dc), np.float64)
         # dynamic scheduling in chunks of tiles: tiles differ widely in work (sky vs. dense ground)
-        with numba.parallel_chunksize(max(1, (t1 - t0) // (16 * numba.get_num_threads()))):
+        with numba.parallel_chunksize(max(1, (t1 - t0) // (16 * n_parts))):
             _cpu.raster_tiles(
-                t0, t1, tile_off, tile_list, ntx, W, H, kind, float(near),
-                packed, rect_s, colors_s,
+                t0, t1, tile_off, tile_key, ntx, W, H, ws.kind, float(near),
+                ws.rec, ws.rect, ws.col0,
                 color, dominant, max_weight, do_trace, labels, codes,
                 out_color, out_T, out_dom, out_domw, pair_max, pair_count, pair_trace,
             )  # fmt: skip
         if do_trace:
-            _cpu.reduce_trace_chunk(pr.order, gptr, gpairs, cursor, k0, k1, pair_trace, trace_out)
+            _cpu.reduce_trace_chunk(tile_key, pair_count, k0, k1, pair_trace, trace_out, n_parts)
     if color:
         out_color += out_T[..., None] * np.asarray(background, np.float32)[None, None, :]
+    mw = None
+    if max_weight:
+        mw = np.zeros(n, np.float32) if mw_out is None else mw_out
+        _cpu.reduce_max(tile_key, pair_max, n_pairs, mw, n_parts)
+    count = None
+    if do_trace:
+        count = np.zeros(n, np.int32)
+        _cpu.reduce_count(tile_key, pair_count, n_pairs, count, n_parts)
     return RasterResult(
         alpha=1.0 - out_T,
-        depth=pr.depth,
+        depth=ws.depth.copy(),
         color=out_color if color else None,
-        dominant_id=np.append(pr.order, -1).astype(np.int32)[out_dom] if dominant else None,  # rank -> id, −1 stays
+        dominant_id=out_dom if dominant else None,
         dominant_weight=out_domw if dominant else None,
-        max_weight=_cpu.reduce_max(pr.order, gptr, gpairs, pair_max, n) if max_weight else None,
+        max_weight=mw,
         trace=trace_out,
-        trace_count=_cpu.reduce_count(pr.order, gptr, gpairs, pair_count, n) if do_trace else None,
+        trace_count=count,
     )
 
 
@@ -229,7 +304,11 @@ def max_contribution(
         from tqdm import tqdm
 
         it = tqdm(cameras, desc="max weight", unit="view")
+    ws = _workspace(scene.n, scene.kind, False) if device == "cpu" else None
     for cam in it:
-        res = rasterize(scene, cam, color=False, max_weight=True, device=device, near=near)
-        np.maximum(out, res.max_weight, out=out)
+        if ws is not None:  # buffers reused, maxima taken in place: memory does not grow with views
+            _rasterize_cpu(scene, cam, False, False, True, None, (0.0, 0.0, 0.0), near, ws=ws, mw_out=out)
+        else:
+            res = rasterize(scene, cam, color=False, max_weight=True, device=device, near=near)
+            np.maximum(out, res.max_weight, out=out)
     return out

@@ -172,18 +172,44 @@ def test_binning_in_parallel_blocks_equals_one_serial_pass():
 
     scene = random_scene(300, "3dgs", 0, seed=14, scale=(0.05, 0.5))
     pr = project(scene, camera(70, 50, 45.0))
-    rect_s = pr.rect[pr.order]
-    serial = _cpu.bin_tiles(rect_s, 5, 4, 1)
+
+    keys = np.empty(scene.n, np.uint64)
+    G = _cpu.make_keys(pr.rect, pr.depth.view(np.uint32), keys)
+    keys.sort()
+    assert G == pr.order.size and np.array_equal(keys[:G] & np.uint64(0xFFFFFFFF), pr.order)
+
+    def binned(blocks):
+        tiles = np.empty(G, np.int64)
+        tile_off, cursor = _cpu.count_tiles(keys, G, pr.rect, 5, 4, blocks, tiles)
+        tile_key = np.empty(int(tile_off[-1]), np.uint64)
+        _cpu.fill_tiles(keys, G, tiles, 5, cursor, tile_key)
+        return tile_off, (tile_key & np.uint64(0xFFFFFFFF)).astype(np.int64)
+
+    tile_off, ids = binned(1)
     for blocks in (2, 7, 16):
-        assert all(np.array_equal(a, b) for a, b in zip(serial, _cpu.bin_tiles(rect_s, 5, 4, blocks)))
-    tile_off, tile_list, gptr, gpairs = serial
+        b_off, b_ids = binned(blocks)
+        assert np.array_equal(tile_off, b_off) and np.array_equal(ids, b_ids)
     assert tile_off[-1] > 300  # many splats span several tiles
-    for j in range(pr.order.size):  # every pair slot of depth rank j lists j, one per covered tile
-        r = rect_s[j] // 16
-        assert np.all(tile_list[gpairs[gptr[j]:gptr[j + 1]]] == j)
-        assert gptr[j + 1] - gptr[j] == (r[1] - r[0] + 1) * (r[3] - r[2] + 1)
-    for t in range(20):  # tile lists stay in depth order
-        assert np.all(np.diff(tile_list[tile_off[t]:tile_off[t + 1]]) > 0)
+    rank = np.empty(scene.n, np.int64)
+    rank[pr.order] = np.arange(pr.order.size)
+    r = pr.rect // 16
+    for t in range(20):  # each tile lists exactly the Gaussians whose tile range covers it, by depth rank
+        tx, ty = t % 5, t // 5
+        ro = r[pr.order]
+        cover = pr.order[(ro[:, 0] <= tx) & (tx <= ro[:, 1]) & (ro[:, 2] <= ty) & (ty <= ro[:, 3])]
+        assert ids[tile_off[t]:tile_off[t + 1]].tolist() == cover.tolist()
+        assert np.all(np.diff(rank[ids[tile_off[t]:tile_off[t + 1]]]) > 0)
+
+
+def test_depth_keys_order_like_float32_depth_then_index():
+    from relags.render import _cpu
+
+    depth = np.array([3.0, 1.0, -2.0, 1.0, -0.0, 0.0, -1e-30, np.inf, 2.0, -np.inf], np.float32)
+    bits = depth.view(np.uint32)
+    keys = np.array([_cpu.depth_key(bits[i], i) for i in range(depth.size)], np.uint64)
+    expected = sorted(range(depth.size), key=lambda i: (float(depth[i]), i))  # −0.0 == 0.0: index decides
+    assert np.argsort(keys).tolist() == expected
+    assert [int(k) & 0xFFFFFFFF for k in keys] == list(range(depth.size))
 
 
 def test_depth_order_is_by_float32_depth_then_index():
@@ -195,3 +221,23 @@ def test_depth_order_is_by_float32_depth_then_index():
     assert depth_order(depth, rect).tolist() == [1, 3, 2, 5, 0]
     depth[0] = -1.0  # negative keys do not order as bits: the stable-sort fallback
     assert depth_order(depth, rect).tolist() == [0, 1, 3, 2, 5]
+
+
+def test_reused_buffers_do_not_leak_between_calls_scenes_or_results():
+    # same N and kind: the cached scratch buffers are shared; results must not alias them
+    a = random_scene(40, "3dgs", 3, seed=21)
+    b = random_scene(40, "3dgs", 3, seed=22, scale=(0.2, 0.6))
+    cam = camera()
+    ra = rasterize(a, cam, color=True, dominant=True, max_weight=True)
+    depth_a, mw_a, col_a = ra.depth.copy(), ra.max_weight.copy(), ra.color.copy()
+    rb = rasterize(b, cam, color=True, dominant=True, max_weight=True)
+    assert np.array_equal(ra.depth, depth_a) and np.array_equal(ra.max_weight, mw_a) and np.array_equal(ra.color, col_a)
+    ref_b = rasterize_reference(b, cam)
+    np.testing.assert_allclose(rb.max_weight, ref_b["max_weight"], rtol=0, atol=1e-5)
+    np.testing.assert_allclose(rb.color, ref_b["color"], rtol=0, atol=1e-4)
+    ra2 = rasterize(a, cam, color=True, dominant=True, max_weight=True)
+    assert np.array_equal(ra2.color, col_a) and np.array_equal(ra2.dominant_id, ra.dominant_id)
+    # max_contribution reuses one workspace over views and maxes in place
+    cams = [camera(eye=(4 * np.sin(t), 0.2, -4 * np.cos(t))) for t in (0.0, 0.7)]
+    per_view = np.stack([rasterize(b, c, color=False, max_weight=True).max_weight for c in cams])
+    np.testing.assert_array_equal(max_contribution(b, cams), per_view.max(0))
