@@ -108,7 +108,9 @@ def test_evaluate_cli_writes_metrics_parquet_for_a_scannet_layout_scene(tmp_path
     write_points_ply(scene / "scene0000_00_vh_clean_2.labels.ply", cloud)
     assert main(["evaluate", str(out), "--dataset", "scannet", "--root", str(root)]) == 0
     m = A.read_artifact(out, "metrics")
-    assert set(m.columns) == {"dataset", "scene", "task", "metric", "k", "value", "variant", "config_hash"}
+    assert set(m.columns) - {"note"} == {"dataset", "scene", "task", "metric", "k", "value", "variant", "config_hash"}
+    if "note" in m.columns:  # why a value is NaN; null for every defined value
+        assert m["note"].isna().eq(m["value"].notna()).all()
     v = m.set_index(["task", "metric"])["value"]
     assert v[("scannet_10", "miou")] == 1.0 and v[("scannet_19", "macc")] == 1.0
     assert (m["dataset"] == "scannet").all() and (m["scene"] == "scene0000_00").all()

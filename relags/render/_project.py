@@ -176,6 +176,23 @@ def setup_3dgs(means, scales, quats, opac, sh, viewmat, K, campos, width, height
         o = np.float64(opac[i])
         if not (z > near) or not (o >= ALPHA_MIN):
             continue
+        txz = min(max(x / z, lim_x_lo), lim_x_hi)
+        tyz = min(max(y / z, lim_y_lo), lim_y_hi)
+        j00, j02 = fx / z, -fx * txz / z
+        j11, j12 = fy / z, -fy * tyz / z
+        mx = fx * x / z + cx
+        my = fy * y / z + cy
+        # Cheap conservative cull before the covariance: Σ2D[0, 0] = |J_0 W R S|² ≤ |J_0|² s_max²
+        # (W, R rotations), likewise for [1, 1]. A footprint off-screen even with this bound (a
+        # little enlarged against rounding) is off-screen exactly: the result is unchanged.
+        # Only tried for centres off the image, so on-screen Gaussians pay two comparisons.
+        if not (0.0 <= mx < width and 0.0 <= my < height):
+            smax = max(np.float64(scales[i, 0]), np.float64(scales[i, 1]), np.float64(scales[i, 2]))
+            s2 = smax * smax * (1.0 + 1e-6)
+            bu0, bu1 = _pixel_range(mx, math.ceil(3.0 * math.sqrt((j00 * j00 + j02 * j02) * s2 + LOWPASS)) + 1.0, width)
+            bv0, bv1 = _pixel_range(my, math.ceil(3.0 * math.sqrt((j11 * j11 + j12 * j12) * s2 + LOWPASS)) + 1.0, height)
+            if bu0 > bu1 or bv0 > bv1:
+                continue
         # rotation from the quaternion (normalised; zero -> identity)
         qw, qx = np.float64(quats[i, 0]), np.float64(quats[i, 1])
         qy, qz = np.float64(quats[i, 2]), np.float64(quats[i, 3])
@@ -188,10 +205,6 @@ def setup_3dgs(means, scales, quats, opac, sh, viewmat, K, campos, width, height
         r10, r11, r12 = 2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - qw * qx)
         r20, r21, r22 = 2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy)
         # M = R·S; covariance in world = M Mᵀ; T = J·W (2×3); Σ2D = (T M)(T M)ᵀ.
-        txz = min(max(x / z, lim_x_lo), lim_x_hi)
-        tyz = min(max(y / z, lim_y_lo), lim_y_hi)
-        j00, j02 = fx / z, -fx * txz / z
-        j11, j12 = fy / z, -fy * tyz / z
         a = 0.0
         b = 0.0
         c = 0.0
@@ -216,8 +229,6 @@ def setup_3dgs(means, scales, quats, opac, sh, viewmat, K, campos, width, height
         det = a * c - b * b
         if not (det > 0.0):
             continue
-        mx = fx * x / z + cx
-        my = fy * y / z + cy
         rx = math.ceil(3.0 * math.sqrt(a))
         ry = math.ceil(3.0 * math.sqrt(c))
         if not _finish(i, o, mx, my, rx, ry, width, height, rect, rec, REC_3DGS, do_color, means, sh, campos):

@@ -47,7 +47,7 @@ def run_dir(tmp_path, monkeypatch):
     run = out / "runs" / "r1"
     run.mkdir(parents=True)
     rows = [("synthetic", s, "lerf_object", "accuracy", np.nan, 0.5, "default", "h") for s in ("kitchen", "office")]
-    metrics = pd.DataFrame(rows, columns=[c.name for c in A.SCHEMAS["metrics"]])
+    metrics = pd.DataFrame(rows, columns=[c.name for c in A.SCHEMAS["metrics"] if c.required])
     A.write_artifact(run, "metrics", metrics)
     (run / "run.json").write_text(json.dumps({"run_id": "r1", "dataset": "synthetic", "out": str(out),
                                               "scenes": ["absent", "kitchen", "office"]}))  # fmt: skip
