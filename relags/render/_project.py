@@ -182,16 +182,19 @@ def setup_3dgs(means, scales, quats, opac, sh, viewmat, K, campos, width, height
         j11, j12 = fy / z, -fy * tyz / z
         mx = fx * x / z + cx
         my = fy * y / z + cy
-        # Cheap conservative cull before the covariance: Σ2D[0, 0] = |J_0 W R S|² ≤ |J_0|² s_max²
-        # (W, R rotations), likewise for [1, 1]. A footprint off-screen even with this bound (a
-        # little enlarged against rounding) is off-screen exactly: the result is unchanged.
-        # Only tried for centres off the image, so on-screen Gaussians pay two comparisons.
-        if not (0.0 <= mx < width and 0.0 <= my < height):
+        # Cheap conservative cull before the covariance: Σ2D[0, 0] = |J_0 W R S|² ≤ |J_0|² s_max² = b_x
+        # (W, R rotations), likewise for [1, 1]. The exact footprint half-width ceil(3√a) is at most
+        # 3√b_x + 1, so a centre farther than 3√b_x + 2 beyond the pixel centres (b a little enlarged
+        # against rounding) is culled exactly as the full set-up would: the result is unchanged.
+        # Squared comparisons, and only for centres off the image: on-screen ones pay two tests.
+        dxo = max(0.5 - mx, mx - width + 0.5) - 2.0
+        dyo = max(0.5 - my, my - height + 0.5) - 2.0
+        if dxo > 0.0 or dyo > 0.0:
             smax = max(np.float64(scales[i, 0]), np.float64(scales[i, 1]), np.float64(scales[i, 2]))
             s2 = smax * smax * (1.0 + 1e-6)
-            bu0, bu1 = _pixel_range(mx, math.ceil(3.0 * math.sqrt((j00 * j00 + j02 * j02) * s2 + LOWPASS)) + 1.0, width)
-            bv0, bv1 = _pixel_range(my, math.ceil(3.0 * math.sqrt((j11 * j11 + j12 * j12) * s2 + LOWPASS)) + 1.0, height)
-            if bu0 > bu1 or bv0 > bv1:
+            if dxo > 0.0 and dxo * dxo > 9.0 * ((j00 * j00 + j02 * j02) * s2 + LOWPASS):
+                continue
+            if dyo > 0.0 and dyo * dyo > 9.0 * ((j11 * j11 + j12 * j12) * s2 + LOWPASS):
                 continue
         # rotation from the quaternion (normalised; zero -> identity)
         qw, qx = np.float64(quats[i, 0]), np.float64(quats[i, 1])
