@@ -241,3 +241,27 @@ def test_reused_buffers_do_not_leak_between_calls_scenes_or_results():
     cams = [camera(eye=(4 * np.sin(t), 0.2, -4 * np.cos(t))) for t in (0.0, 0.7)]
     per_view = np.stack([rasterize(b, c, color=False, max_weight=True).max_weight for c in cams])
     np.testing.assert_array_equal(max_contribution(b, cams), per_view.max(0))
+
+
+@pytest.mark.parametrize("kind", ["3dgs", "2dgs"])
+def test_footprints_of_centres_around_the_image_border_equal_the_reference(kind):
+    """The set-up culls off-image centres early with a conservative bound (3DGS); every footprint,
+    including those of centres just outside the image whose splat reaches in, must equal the
+    plain-loop reference's, and culled ones must be culled there too."""
+    from reference.raster import project_one
+
+    scene = random_scene(3000, kind, 0, seed=11, spread=3.0, scale=(0.005, 1.2))
+    cam = camera()
+    rect = rz.project(scene, cam).rect
+    vm, K = np.asarray(cam.viewmat, float), np.asarray(cam.K, float)
+    reaching_in = 0
+    for i in range(scene.n):
+        ref = project_one(scene, i, vm, K, cam.width, cam.height, 0.2)
+        if ref is None or ref["rect"][0] > ref["rect"][1] or ref["rect"][2] > ref["rect"][3]:
+            assert rect[i, 0] > rect[i, 1] or rect[i, 2] > rect[i, 3], i
+            continue
+        assert tuple(int(v) for v in rect[i]) == tuple(int(v) for v in ref["rect"]), i
+        x, y, z = vm[:3, :3] @ scene.means[i].astype(float) + vm[:3, 3]
+        mx, my = K[0, 0] * x / z + K[0, 2], K[1, 1] * y / z + K[1, 2]
+        reaching_in += not (0 <= mx < cam.width and 0 <= my < cam.height)
+    assert reaching_in > 50  # planted: many off-image centres whose footprint reaches in
