@@ -14,6 +14,7 @@ from relags.datasets._layout import dataset_yaml, require_file, scene_paths, sce
 from relags.datasets.base import SceneInputs, SceneRef, safe_join
 from relags.errors import DatasetError, InputError
 from relags.io._npy import load_npy
+from relags.io._reading import reading
 
 NAME = "scannetpp"
 COLUMNS = ("query_id", "subject", "predicate", "object")
@@ -50,8 +51,8 @@ class RelationQuery:
 
 
 def _read_rows(path: Path, scene: str) -> list[dict]:
-    try:
-        with open(path, newline="", encoding="utf-8") as fh:
+    with reading(path, DatasetError, "a query CSV file"), open(path, newline="", encoding="utf-8") as fh:
+        try:
             reader = csv.DictReader(fh)
             names = list(reader.fieldnames or [])
             if "query_id" not in names and "id" in names:
@@ -66,14 +67,8 @@ def _read_rows(path: Path, scene: str) -> list[dict]:
                 if short:
                     raise DatasetError(path, f"query CSV line {reader.line_num}: no value for {', '.join(short)}")
                 rows.append(r)
-    except FileNotFoundError:
-        raise DatasetError(path, "file does not exist") from None
-    except OSError as e:
-        raise DatasetError(path, f"cannot read: {e.strerror or e}") from None
-    except UnicodeDecodeError as e:
-        raise DatasetError(path, f"not UTF-8 text (byte {e.start})") from None
-    except csv.Error as e:
-        raise DatasetError(path, f"malformed CSV: {e}") from None
+        except csv.Error as e:
+            raise DatasetError(path, f"malformed CSV: {e}") from None
     if any("scene" in r for r in rows):
         rows = [r for r in rows if r.get("scene") == scene]
     return rows

@@ -17,7 +17,6 @@ are relationships that mention them.
 
 from __future__ import annotations
 
-import json
 import logging
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,6 +27,7 @@ import numpy as np
 from relags.errors import DatasetError
 from relags.graph.geometry import OBB, _orient, candidate_edges, edge_descriptor, fit_obb, node_descriptor
 from relags.graph.vocab import PREDICATES_3DSSG
+from relags.io._json import load_json
 
 logger = logging.getLogger(__name__)
 
@@ -72,15 +72,6 @@ class GraphTensors:
     scan: np.ndarray
 
 
-def _load_json(path: Path):
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except OSError as e:
-        raise DatasetError(path, f"cannot read: {e.strerror}") from None
-    except json.JSONDecodeError as e:
-        raise DatasetError(path, f"not valid JSON ({e.msg} at line {e.lineno})") from None
-
-
 def find_roots(root: str | Path) -> list[Path]:
     """Folders at or below ``root`` (depth <= 3) that hold a 3DSSG ``relationships*.json``."""
     root = Path(root)
@@ -97,7 +88,7 @@ def find_roots(root: str | Path) -> list[Path]:
 
 
 def _scan_entries(path: Path) -> list[dict]:
-    data = _load_json(path)
+    data = load_json(path, DatasetError)
     scans = data.get("scans") if isinstance(data, dict) else None
     if not isinstance(scans, list):
         raise DatasetError(path, "expected a top-level {'scans': [...]} object")

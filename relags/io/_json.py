@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from relags.errors import InputError
+from relags.io._reading import reading
 
 
 def load_json(path: str | Path, error: type[InputError] = InputError) -> Any:
@@ -18,16 +19,10 @@ def load_json(path: str | Path, error: type[InputError] = InputError) -> Any:
             the parser, or holds an integer with more digits than Python converts (4300).
     """
     path = Path(path)
+    with reading(path, error, "a JSON file"):
+        text = path.read_text(encoding="utf-8")
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise error(path, "file does not exist") from None
-    except IsADirectoryError:
-        raise error(path, "is a folder, expected a JSON file") from None
-    except OSError as e:
-        raise error(path, f"cannot read: {e.strerror or e}") from None
-    except UnicodeDecodeError as e:
-        raise error(path, f"not UTF-8 text (byte {e.start})") from None
+        return json.loads(text)
     except json.JSONDecodeError as e:
         raise error(path, f"not valid JSON: {e.msg} at line {e.lineno} column {e.colno}") from None
     except RecursionError:

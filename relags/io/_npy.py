@@ -18,15 +18,19 @@ import numpy as np
 from numpy.lib import format as npformat
 
 from relags.errors import InputError
+from relags.io._reading import reading
 
 _MAX_HEADER = 10000
 """numpy's own limit on an .npy header (``max_header_size``)."""
 
+_HEADER_ERRORS = (ValueError, TypeError, SyntaxError, OverflowError, MemoryError, RecursionError, EOFError, TokenError)
+"""What numpy's header parsing raises on a corrupt header."""
+
 
 def npy_header(path: Path, error: type[InputError] = InputError) -> tuple[tuple[int, ...], np.dtype, bool, int]:
     """(shape, dtype, fortran_order, data offset) of a ``.npy`` file, validated against its size."""
-    try:
-        with open(path, "rb") as f:
+    with reading(path, error, "a .npy file"), open(path, "rb") as f:
+        try:
             size = f.seek(0, 2)
             f.seek(0)
             major, _ = npformat.read_magic(f)
@@ -47,16 +51,9 @@ def npy_header(path: Path, error: type[InputError] = InputError) -> tuple[tuple[
                 else:
                     raise ValueError(f"unsupported .npy format version {major}")
             offset = f.tell()
-    except FileNotFoundError:
-        raise error(path, "file does not exist") from None
-    except IsADirectoryError:
-        raise error(path, "is a folder, expected a .npy file") from None
-    except OSError as e:
-        raise error(path, f"cannot read: {e.strerror or e}") from None
-    except (ValueError, TypeError, SyntaxError, OverflowError, MemoryError, RecursionError, EOFError, TokenError) as e:
-        # numpy parses the header dict with ast/tokenize: any of these for a corrupt header
-        why = str(e).splitlines()[0] if str(e) else type(e).__name__
-        raise error(path, f"not a valid .npy array: {why[:200]}") from None
+        except _HEADER_ERRORS as e:  # numpy parses the header dict with ast/tokenize
+            why = str(e).splitlines()[0] if str(e) else type(e).__name__
+            raise error(path, f"not a valid .npy array: {why[:200]}") from None
     if dtype.hasobject:
         raise error(path, f"not a valid .npy array: dtype {dtype} holds Python objects (pickles are not loaded)")
     if not all(isinstance(s, int) and s >= 0 for s in shape):

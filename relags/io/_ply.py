@@ -17,6 +17,7 @@ import numpy as np
 
 from relags.errors import PlyError
 from relags.io._atomic import atomic_write
+from relags.io._reading import reading
 
 log = logging.getLogger(__name__)
 
@@ -78,16 +79,10 @@ class PlyHeader:
 
 
 def _read_header_bytes(path: Path) -> tuple[bytes, int]:
-    try:
+    with reading(path, PlyError, "a .ply file"):
         size = path.stat().st_size
         with open(path, "rb") as f:
             head = f.read(min(size, _MAX_HEADER))
-    except FileNotFoundError:
-        raise PlyError(path, "file does not exist") from None
-    except IsADirectoryError:
-        raise PlyError(path, "is a folder, expected a .ply file") from None
-    except OSError as e:
-        raise PlyError(path, f"cannot read: {e.strerror}") from None
     if not (head.startswith(b"ply\n") or head.startswith(b"ply\r\n")):
         raise PlyError(path, "not a PLY file (does not start with 'ply')")
     end = head.find(b"end_header")

@@ -22,6 +22,7 @@ import numpy as np
 
 from relags.errors import CameraError
 from relags.io._atomic import atomic_write_many
+from relags.io._reading import reading
 from relags.io.points import PointCloud
 from relags.scene import Camera
 
@@ -124,12 +125,8 @@ def _camera(path: Path, iid: int, q, t, K, wh, name: str) -> Camera:
 
 
 def _data_lines(path: Path) -> list[str]:
-    try:
+    with reading(path, CameraError, "a COLMAP text file"):
         text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise CameraError(path, "file does not exist") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise CameraError(path, f"cannot read as text: {e}") from None
     return [ln for ln in text.splitlines() if not ln.lstrip().startswith("#")]
 
 
@@ -185,29 +182,22 @@ def _read_images_txt(path: Path) -> list[tuple[int, list[float], list[float], in
 def _read_points_txt(path: Path) -> PointCloud:
     # Line by line into compact arrays: a list of token strings would take ~30x the file's size.
     ids, xyz, rgb, err = array("q"), array("d"), array("q"), array("d")
-    try:
-        with open(path, encoding="utf-8") as fh:
-            for ln in fh:
-                tok = ln.split(maxsplit=8)
-                if not tok or tok[0].startswith("#"):
-                    continue
-                if len(tok) < 8:
-                    raise CameraError(path, f"malformed point line {ln.strip()[:60]!r}: expected at least 8 fields")
-                try:
-                    i, x, y, z, r, g, b, e = int(tok[0]), *map(float, tok[1:4]), *map(int, tok[4:7]), float(tok[7])
-                    ids.append(i)
-                    rgb.extend((r, g, b))
-                except (ValueError, OverflowError):
-                    msg = f"point line {ln.strip()[:60]!r} has a non-numeric or out-of-range field"
-                    raise CameraError(path, msg) from None
-                xyz.extend((x, y, z))
-                err.append(e)
-    except FileNotFoundError:
-        raise CameraError(path, "file does not exist") from None
-    except UnicodeDecodeError as e:
-        raise CameraError(path, f"cannot read as text: not UTF-8 (byte {e.start})") from None
-    except OSError as e:
-        raise CameraError(path, f"cannot read: {e.strerror or e}") from None
+    with reading(path, CameraError, "a COLMAP text file"), open(path, encoding="utf-8") as fh:
+        for ln in fh:
+            tok = ln.split(maxsplit=8)
+            if not tok or tok[0].startswith("#"):
+                continue
+            if len(tok) < 8:
+                raise CameraError(path, f"malformed point line {ln.strip()[:60]!r}: expected at least 8 fields")
+            try:
+                i, x, y, z, r, g, b, e = int(tok[0]), *map(float, tok[1:4]), *map(int, tok[4:7]), float(tok[7])
+                ids.append(i)
+                rgb.extend((r, g, b))
+            except (ValueError, OverflowError):
+                msg = f"point line {ln.strip()[:60]!r} has a non-numeric or out-of-range field"
+                raise CameraError(path, msg) from None
+            xyz.extend((x, y, z))
+            err.append(e)
     xyz_a = np.frombuffer(xyz, np.float64).reshape(-1, 3).copy()
     _finite_points(path, xyz_a)
     colors = np.frombuffer(rgb, np.int64).reshape(-1, 3).clip(0, 255).astype(np.uint8)
@@ -230,15 +220,10 @@ class _Reader:
 
     def __init__(self, path: Path):
         self.path = path
-        try:
-            with open(path, "rb") as f:
-                size = os.fstat(f.fileno()).st_size
-                # Memory-mapped: images.bin of a large model holds every 2D point, which we skip.
-                self.buf = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) if size else b""
-        except FileNotFoundError:
-            raise CameraError(path, "file does not exist") from None
-        except OSError as e:
-            raise CameraError(path, f"cannot read: {e.strerror}") from None
+        with reading(path, CameraError, "a COLMAP binary file"), open(path, "rb") as f:
+            size = os.fstat(f.fileno()).st_size
+            # Memory-mapped: images.bin of a large model holds every 2D point, which we skip.
+            self.buf = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) if size else b""
         self.pos = 0
 
     def take(self, fmt: str) -> tuple:
