@@ -3,13 +3,15 @@ peak RSS, and the speed ratio against the straightforward vectorised torch path 
 (``device="torch-cpu"``: dense [tiles, chunk, 256] tensors, no per-row spans or per-pixel skipping),
 measured in the same run. Also ``max_contribution`` over many views, with RSS before and after.
 
-The reference needs minutes per 1M-Gaussian view at 1000×700, so it is compared on two smaller
-views of the SAME scene, both paths rendering exactly the same image (all N Gaussians projected):
+Three comparisons, each rendering exactly the same image with both paths (all N Gaussians projected):
+  * "full": the benchmark's own view (1M Gaussians at 1000×700 by default). The reference takes about
+    50 s per output here, so this is the slow part of the run (``--ref full`` alone to get just it).
   * "scaled": the whole view at ``--ref-scale`` times the resolution (same field of view). The
     Gaussians shrink to a few pixels, so this weighs the per-Gaussian work (projection, sort, binning).
   * "crop": a ``--ref-scale`` × ``--ref-scale`` window at the centre of the full-resolution view
-    (same focal length, principal point shifted): the full pixel density of the real view, so this
-    weighs the per-pixel blending; most Gaussians are culled outside the window.
+    (same focal length, principal point shifted): the full pixel density of the real view, but most
+    Gaussians are culled outside the window, so the set-up of all N (the same in every view) weighs
+    more than in a real view.
 Both wall-clock and process CPU times are given (the CPU-time ratio is steadier on a shared machine).
 
     NUMBA_NUM_THREADS=2 .venv/bin/python benchmarks/raster.py                  # 1M Gaussians, 1000×700, 200 views
@@ -100,7 +102,7 @@ def cropped_camera(cam, f: float):
     return Camera(cam.viewmat, K, w, h, cam.name)
 
 
-def bench_view(name, scene, cam, reps, ref_scale: float):
+def bench_view(name, scene, cam, reps, ref_scale: float, refs=("full", "scaled", "crop")):
     from relags.render import rasterize
 
     rasterize(scene, cam, color=True, max_weight=True)  # warm-up (numba cache load / compile)
@@ -110,14 +112,16 @@ def bench_view(name, scene, cam, reps, ref_scale: float):
     print(f"{name}: N={scene.n} {cam.width}x{cam.height}  colour {1e3 * t_col:.0f} ms (CPU {1e3 * c_col:.0f} ms)"
           f"  max-weight {1e3 * t_mw:.0f} ms (CPU {1e3 * c_mw:.0f} ms)  footprint evals {fp / 1e6:.1f} M"
           f" = {fp / t_mw / 1e6:.0f} M/s  peak RSS {rss_mib():.0f} MiB", flush=True)
-    if ref_scale <= 0:
+    if ref_scale <= 0 or not refs:
         return
-    for how, small in (("scaled", scaled_camera(cam, ref_scale)), ("crop", cropped_camera(cam, ref_scale))):
-        n_col = timed(lambda: rasterize(scene, small, color=True), reps)
-        n_mw = timed(lambda: rasterize(scene, small, color=False, max_weight=True), reps)
+    views = {"full": cam, "scaled": scaled_camera(cam, ref_scale), "crop": cropped_camera(cam, ref_scale)}
+    for how in refs:
+        small = views[how]
+        n_col = timed(lambda: rasterize(scene, small, color=True), reps) if how != "full" else (t_col, c_col)
+        n_mw = timed(lambda: rasterize(scene, small, color=False, max_weight=True), reps) if how != "full" else (t_mw, c_mw)
         r_col = timed(lambda: rasterize(scene, small, color=True, device="torch-cpu"), 1)
         r_mw = timed(lambda: rasterize(scene, small, color=False, max_weight=True, device="torch-cpu"), 1)
-        print(f"  {how} {small.width}x{small.height}: numba colour {1e3 * n_col[0]:.0f} ms, max-weight "
+        print(f"  {how:6s} {small.width}x{small.height}: numba colour {1e3 * n_col[0]:.0f} ms, max-weight "
               f"{1e3 * n_mw[0]:.0f} ms; torch-cpu reference colour {1e3 * r_col[0]:.0f} ms, max-weight "
               f"{1e3 * r_mw[0]:.0f} ms; ratio wall {r_col[0] / n_col[0]:.0f}x / {r_mw[0] / n_mw[0]:.0f}x, "
               f"CPU {r_col[1] / n_col[1]:.0f}x / {r_mw[1] / n_mw[1]:.0f}x   peak RSS {rss_mib():.0f} MiB", flush=True)
@@ -132,6 +136,8 @@ def main() -> None:
     ap.add_argument("--reps", type=int, default=3, help="repetitions per timing (median)")
     ap.add_argument("--ref-scale", type=float, default=0.25,
                     help="size factor of the scaled and cropped views of the torch-cpu comparison (0 = skip it)")
+    ap.add_argument("--ref", default="full,scaled,crop",
+                    help="comma-separated comparisons against the torch-cpu reference: full, scaled, crop ('' = none)")
     ap.add_argument("--garden", type=Path, default=Path(__file__).resolve().parents[2] / "shared/data/real/garden_sfm.npz")
     args = ap.parse_args()
 
@@ -146,7 +152,11 @@ def main() -> None:
     scene = generated_scene(args.n)
     cams = orbit_cameras(np.zeros(3), 3.2, args.views, args.width, args.height, 60.0, (10.0, 25.0, 40.0))
     print(f"generated scene ready, peak RSS {rss_mib():.0f} MiB", flush=True)
-    bench_view("generated", scene, cams[0], args.reps, args.ref_scale)
+    refs = [r for r in args.ref.split(",") if r]
+    bad = sorted(set(refs) - {"full", "scaled", "crop"})
+    if bad:
+        ap.error(f"--ref: unknown comparison {bad[0]!r} (expected full, scaled or crop)")
+    bench_view("generated", scene, cams[0], args.reps, args.ref_scale, refs)
 
     k = min(2, args.views)
     max_contribution(scene, cams[:k])
@@ -165,7 +175,7 @@ def main() -> None:
         from test_real_data import garden_scene
 
         g, gcams, _ = garden_scene(args.garden)
-        bench_view("garden", g, gcams[0], args.reps, args.ref_scale)
+        bench_view("garden", g, gcams[0], args.reps, args.ref_scale, refs)
 
 
 if __name__ == "__main__":

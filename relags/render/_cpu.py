@@ -18,6 +18,11 @@ tile lists — and reduced per Gaussian afterwards by :func:`reduce_max` & co., 
 one range of Gaussian indices and scans all pairs, so no two threads ever write the same slot. The
 trace needs S·Dc floats per pair, so it is computed over chunks of tiles whose pair count keeps that
 buffer bounded.
+
+The kernels here, in ``_project`` and in ``_sh`` compile with numpy's error model: no Python
+ZeroDivisionError checks, which keep values out of registers in the hot loops (about 15–35 % of the
+blending time). Every division is by a quantity already tested non-zero (conic a > 0 when det > 0,
+p2 ≠ 0, norms > 0, ntx ≥ 1, depth > near ≥ 0, which :func:`relags.render.rasterize` checks).
 """
 
 from __future__ import annotations
@@ -68,7 +73,7 @@ def _prefetch_row(typingctx, arr, idx):
     return sig, codegen
 
 
-@nb.njit(inline="always", cache=True)
+@nb.njit(inline="always", cache=True, error_model="numpy")
 def depth_key(dbits: np.uint32, i: int) -> np.uint64:
     """64-bit key ordering like (float32 depth, index): the float's bits made monotone, then the index.
 
@@ -85,7 +90,7 @@ def depth_key(dbits: np.uint32, i: int) -> np.uint64:
     return (b << np.uint64(32)) | np.uint64(i)
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(parallel=True, cache=True, error_model="numpy")
 def make_keys(rect, dbits, keys):
     """keys[i] = :func:`depth_key` of Gaussian i, 2⁶⁴ − 1 (after every real key) when culled.
 
@@ -102,7 +107,7 @@ def make_keys(rect, dbits, keys):
     return g
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(parallel=True, cache=True, error_model="numpy")
 def count_tiles(keys, G, rect, ntx, nty, n_blocks, tiles):
     """Pairs per tile for blocks of consecutive depth ranks.
 
@@ -139,7 +144,7 @@ def count_tiles(keys, G, rect, ntx, nty, n_blocks, tiles):
     return tile_off, cursor
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(parallel=True, cache=True, error_model="numpy")
 def fill_tiles(keys, G, tiles, ntx, cursor, tile_key):
     """Append every rank's key to the lists of its tiles, blocks in parallel (same blocks as
     :func:`count_tiles`, whose ``cursor`` is consumed), so each list is in depth order — the same
@@ -163,7 +168,7 @@ def fill_tiles(keys, G, tiles, ntx, cursor, tile_key):
                     cursor[b, t] += 1
 
 
-@nb.njit(inline="always", cache=True)
+@nb.njit(inline="always", cache=True, error_model="numpy")
 def _span_3dgs(dy, a, b, c, lo):
     """The dx interval of one pixel row where power = −½(a dx² + 2b dx dy + c dy²) ≥ lo can hold.
 
@@ -176,7 +181,7 @@ def _span_3dgs(dy, a, b, c, lo):
     return (-b * dy - sq) / a, (-b * dy + sq) / a
 
 
-@nb.njit(inline="always", cache=True)
+@nb.njit(inline="always", cache=True, error_model="numpy")
 def _flush(loc, s, lab, acc, codes):
     """loc[s, :] += acc·codes[lab] (nothing for lab < 0)."""
     if lab >= 0 and acc != 0.0:
@@ -184,7 +189,7 @@ def _flush(loc, s, lab, acc, codes):
             loc[s, d] += acc * codes[lab, d]
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(parallel=True, cache=True, error_model="numpy")
 def raster_tiles(
     t_begin, t_end, tile_off, tile_key, ntx, width, height, kind, near,
     rec, rect, col0,
@@ -376,7 +381,7 @@ def raster_tiles(
                     out_domw[v, u] = bestw[p]
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(parallel=True, cache=True, error_model="numpy")
 def reduce_max(tile_key, pair_max, n_pairs, out, n_parts):
     """out[g] = max(out[g], pair_max[k]) over the pairs k of Gaussian g (out is not reset).
 
@@ -391,7 +396,7 @@ def reduce_max(tile_key, pair_max, n_pairs, out, n_parts):
                 out[g] = pair_max[k]
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(parallel=True, cache=True, error_model="numpy")
 def reduce_count(tile_key, pair_count, n_pairs, out, n_parts):
     """out[g] += Σ pair_count over the pairs of Gaussian g (as :func:`reduce_max`)."""
     n = out.shape[0]
@@ -403,7 +408,7 @@ def reduce_count(tile_key, pair_count, n_pairs, out, n_parts):
                 out[g] += pair_count[k]
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(parallel=True, cache=True, error_model="numpy")
 def reduce_trace_chunk(tile_key, pair_count, k_begin, k_end, pair_trace, trace, n_parts):
     """Add the chunk's pair partial sums (slots k_begin..k_end−1 with pair_count > 0) into trace (S, N, Dc)."""
     S, n, Dc = trace.shape[0], trace.shape[1], trace.shape[2]

@@ -53,7 +53,7 @@ FRUSTUM_MARGIN = 0.15
 """3DGS: x/z, y/z are clamped to the frustum widened by this fraction of the image per side."""
 
 
-@nb.njit(inline="always", cache=True)
+@nb.njit(inline="always", cache=True, error_model="numpy")
 def _quat_to_rot(qw: float, qx: float, qy: float, qz: float, R: np.ndarray) -> None:
     n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
     if n > 0.0:
@@ -71,7 +71,7 @@ def _quat_to_rot(qw: float, qx: float, qy: float, qz: float, R: np.ndarray) -> N
     R[2, 2] = 1.0 - 2.0 * (qx * qx + qy * qy)
 
 
-@nb.njit(inline="always", cache=True)
+@nb.njit(inline="always", cache=True, error_model="numpy")
 def _pixel_range(m: float, r: float, size: int) -> tuple[int, int]:
     """Inclusive pixel index range [lo, hi] of centres within r of m, clipped to [0, size − 1]."""
     lo = math.ceil(m - r - 0.5)
@@ -83,13 +83,13 @@ def _pixel_range(m: float, r: float, size: int) -> tuple[int, int]:
     return int(lo), int(hi)
 
 
-@nb.njit(inline="always", cache=True)
+@nb.njit(inline="always", cache=True, error_model="numpy")
 def _cam_point(viewmat: np.ndarray, p0: float, p1: float, p2: float, out: np.ndarray) -> None:
     for r in range(3):
         out[r] = viewmat[r, 0] * p0 + viewmat[r, 1] * p1 + viewmat[r, 2] * p2 + viewmat[r, 3]
 
 
-@nb.njit(inline="always", cache=True)
+@nb.njit(inline="always", cache=True, error_model="numpy")
 def _conic_extent(r0: float, r1: float, r2: float, s0: float, s1: float, s2: float) -> tuple[float, float, float]:
     """Centre, half-extent and the dual-conic entry C*_22 of one image axis of a projected disc.
 
@@ -114,7 +114,7 @@ REC_2DGS = 13
 ALPHA_MIN = 1.0 / 255.0
 
 
-@nb.njit(inline="always", cache=True)
+@nb.njit(inline="always", cache=True, error_model="numpy")
 def _finish(i, o, mx, my, rx, ry, width, height, rect, rec, col0, do_color, means, sh, campos):
     """Footprint rectangle, the shared record columns (mx, my, o, lo) and the SH colour of Gaussian i.
 
@@ -133,7 +133,7 @@ def _finish(i, o, mx, my, rx, ry, width, height, rect, rec, col0, do_color, mean
     return True
 
 
-@nb.njit(inline="always", cache=True)
+@nb.njit(inline="always", cache=True, error_model="numpy")
 def _sh_color(means, sh, campos, i, rec, col0):
     """rec[i, col0:col0 + 3] = max(0, 0.5 + Σ_k c_k Y_k(dir)), dir = normalise(centre − camera centre)."""
     k = sh.shape[1]
@@ -142,7 +142,7 @@ def _sh_color(means, sh, campos, i, rec, col0):
         rec[i, col0 + c] = sh_channel(sh, i, c, k, dx, dy, dz)
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(parallel=True, cache=True, error_model="numpy")
 def setup_3dgs(means, scales, quats, opac, sh, viewmat, K, campos, width, height, near, do_color, depth, rect, rec):
     """EWA projection of 3D Gaussians, culling and (optionally) SH colour in one parallel pass.
 
@@ -241,7 +241,7 @@ def setup_3dgs(means, scales, quats, opac, sh, viewmat, K, campos, width, height
         rec[i, 5] = math.exp(-ca)
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(parallel=True, cache=True, error_model="numpy")
 def setup_2dgs(means, scales, quats, opac, sh, viewmat, K, campos, width, height, near, do_color, depth, rect, rec):
     """Ray–splat set-up of 2D Gaussian surfels, culling and (optionally) SH colour in one parallel pass.
 

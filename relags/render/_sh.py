@@ -25,7 +25,7 @@ C3 = (
 )
 
 
-@nb.njit(inline="always", cache=True)
+@nb.njit(inline="always", cache=True, error_model="numpy")
 def view_dir(means, campos, i):
     """Unit direction camera centre → centre of Gaussian i (zero when they coincide)."""
     dx = means[i, 0] - campos[0]
@@ -37,7 +37,7 @@ def view_dir(means, campos, i):
     return dx, dy, dz
 
 
-@nb.njit(inline="always", cache=True)
+@nb.njit(inline="always", cache=True, error_model="numpy")
 def sh_channel(sh, i, c, k, x, y, z):
     """0.5 + Σ_k sh[i, k, c]·Y_k(x, y, z), clamped at 0 (the basis and signs above)."""
     acc = 0.5 + C0 * sh[i, 0, c]
@@ -57,7 +57,7 @@ def sh_channel(sh, i, c, k, x, y, z):
     return max(acc, 0.0)
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(parallel=True, cache=True, error_model="numpy")
 def sh_colors_kernel(means: np.ndarray, sh: np.ndarray, campos: np.ndarray, valid: np.ndarray) -> np.ndarray:
     """(N, 3) float32 colours for the Gaussians with ``valid`` set (others stay 0).
 

@@ -8,6 +8,7 @@ shared by every path is documented in :mod:`relags.render._project`.
 from __future__ import annotations
 
 import logging
+import math
 import threading
 from dataclasses import dataclass
 from typing import Sequence
@@ -206,12 +207,19 @@ def rasterize(
     Returns:
         A :class:`RasterResult`.
     """
+    _check_near(near)
     if device != "cpu":
         from relags.render._torch import rasterize_torch
 
         return rasterize_torch(scene, camera, color=color, dominant=dominant, max_weight=max_weight,
                                trace=trace, background=background, device=device, near=near)  # fmt: skip
     return _rasterize_cpu(scene, camera, color, dominant, max_weight, trace, background, near)
+
+
+def _check_near(near: float) -> None:
+    """near must be a finite depth ≥ 0 (the kernels divide by depths > near)."""
+    if not (math.isfinite(near) and near >= 0.0):
+        raise ValueError(f"render near plane must be a finite depth >= 0, got {near!r}")
 
 
 def _rasterize_cpu(scene, camera, color, dominant, max_weight, trace, background, near, ws=None, mw_out=None):
@@ -298,6 +306,7 @@ def max_contribution(
 
     Views are rasterised one at a time (max-weight only), so memory does not grow with their number.
     """
+    _check_near(near)
     out = np.zeros(scene.n, np.float32)
     it = cameras
     if progress:

@@ -265,3 +265,28 @@ def test_footprints_of_centres_around_the_image_border_equal_the_reference(kind)
         mx, my = K[0, 0] * x / z + K[0, 2], K[1, 1] * y / z + K[1, 2]
         reaching_in += not (0 <= mx < cam.width and 0 <= my < cam.height)
     assert reaching_in > 50  # planted: many off-image centres whose footprint reaches in
+
+
+@pytest.mark.parametrize("near", [-0.1, float("nan"), float("inf")])
+def test_a_negative_or_non_finite_near_plane_is_refused(near):
+    # the kernels divide by view depths > near without zero checks (numpy error model)
+    scene, cam = random_scene(5), camera()
+    with pytest.raises(ValueError, match="near plane"):
+        rasterize(scene, cam, near=near)
+    with pytest.raises(ValueError, match="near plane"):
+        max_contribution(scene, [cam], near=near)
+
+
+def test_a_zero_near_plane_culls_centres_at_depth_zero():
+    # a centre exactly on the camera plane (z = 0) is culled (z > near is false), never divided by
+    scene = random_scene(6)
+    cam = camera()
+    means = np.array(scene.means)
+    means[0] = np.asarray(cam.center, np.float32)  # at the camera centre: depth exactly 0
+    scene = GaussianScene(means, scene.scales, scene.quats, scene.opacities, scene.sh)
+    r = rasterize(scene, cam, color=True, max_weight=True, near=0.0)
+    ref = rasterize_reference(scene, cam, near=0.0)
+    assert abs(float(r.depth[0])) < 1e-6
+    assert np.isfinite(r.color).all() and np.isfinite(r.max_weight).all()
+    np.testing.assert_allclose(r.max_weight, ref["max_weight"], atol=1e-5)
+    np.testing.assert_allclose(r.color, ref["color"], atol=1e-4)
