@@ -18,10 +18,8 @@ run). The report is drawn from that folder (``relags report``). A run holds ``<o
 from __future__ import annotations
 
 import contextlib
-import fcntl
 import json
 import logging
-import os
 import time
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
@@ -271,40 +269,27 @@ def collect_run(plan: BenchmarkPlan, records: Sequence[StageRecord], failures: S
 
 # --------------------------------------------------------------------------- running
 
-LOCK_NAME = ".relags.lock"
+LOCK_NAME = A.LOCK_NAME
 
 
 @contextlib.contextmanager
 def output_lock(plan: BenchmarkPlan):
-    """Hold ``<out>/.relags.lock`` for the run, then sweep the temporary files that a killed run left.
-
-    The lock is an ``flock`` on the file, so the kernel releases it when the holder dies (a killed
-    run never leaves a stale lock). A second run on the same output root while one is in flight is
-    refused: both would write the same manifests. Once the lock is held no other run writes into
-    the plan's folders or the run folders, so the leftover ``.<name>.*.tmp`` files of a killed
-    writer are deleted there (no reader opens them; this keeps them from piling up).
+    """Hold ``<out>/.relags.lock`` for the run (:func:`relags.artifacts.output_lock`), then sweep
+    the temporary files that a killed run left in the plan's folders and the run folders.
 
     Raises:
         InputError: another run holds the lock.
     """
     out = Path(plan.out)
-    out.mkdir(parents=True, exist_ok=True)
-    fd = os.open(out / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o644)
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        os.close(fd)
-        raise InputError(out, f"another relags run is writing this output folder ({LOCK_NAME} is locked)") from None
-    try:
+
+    def folders() -> set[Path]:
         runs = out / "runs"
-        folders = {s.out for s in plan.specs} | {s.out / "annotations" for s in plan.specs} | {plan.run_dir}
-        folders |= {d for d in runs.iterdir() if d.is_dir()} if runs.is_dir() else set()  # interrupted runs' folders
-        swept = [p for d in sorted(folders) for p in A.remove_temp_files(d)]
-        if swept:
-            log.info("removed %d temporary files left by an interrupted run", len(swept))
+        found = {s.out for s in plan.specs} | {s.out / "annotations" for s in plan.specs} | {plan.run_dir}
+        interrupted = {d for d in runs.iterdir() if d.is_dir()} if runs.is_dir() else set()  # earlier runs' folders
+        return found | interrupted
+
+    with A.output_lock(out, folders):
         yield
-    finally:
-        os.close(fd)
 
 
 def run_in_process(plan: BenchmarkPlan, force: bool = False, progress=None, export: bool = False) -> RunSummary:

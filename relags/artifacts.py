@@ -15,8 +15,11 @@ per metric value) and ``timings.parquet`` (one row per stage); per run ``failure
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import hashlib
 import json
+import logging
 import os
 import platform
 import uuid
@@ -24,7 +27,7 @@ from dataclasses import dataclass
 from datetime import datetime, timezone
 from importlib import metadata as importlib_metadata
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 import pandas as pd
@@ -32,6 +35,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from relags.errors import InputError
+
+log = logging.getLogger(__name__)
 
 META_KEY = b"relags"
 MANIFEST = "manifest.json"
@@ -470,6 +475,47 @@ def remove_temp_files(folder: str | Path) -> list[Path]:
             except FileNotFoundError:
                 pass
     return removed
+
+
+LOCK_NAME = ".relags.lock"
+
+
+@contextlib.contextmanager
+def output_lock(root: str | Path, folders: Callable[[], Iterable[Path]]) -> Iterator[list[Path]]:
+    """Hold ``<root>/.relags.lock`` for a run, then sweep the temporary files a killed run left.
+
+    The lock is an ``flock`` on the file, so the kernel releases it when the holder dies (a killed
+    run never leaves a stale lock). A second run on the same ``root`` while one is in flight is
+    refused: both would write the same manifests. Once the lock is held no other run writes into
+    ``folders()``, so the leftover ``.<name>.*.tmp`` files of a killed writer are deleted there (see
+    :func:`remove_temp_files`). Shared by ``relags process`` and the batch flows.
+
+    Args:
+        root: the output folder the run owns (created when missing).
+        folders: called once the lock is held (so it sees every folder a killed run made); the
+            folders to sweep.
+
+    Yields:
+        The removed temporary files.
+
+    Raises:
+        InputError: another run holds the lock.
+    """
+    root = Path(root)
+    root.mkdir(parents=True, exist_ok=True)
+    fd = os.open(root / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        raise InputError(root, f"another relags run is writing this output folder ({LOCK_NAME} is locked)") from None
+    try:
+        swept = [p for d in sorted(set(folders())) for p in remove_temp_files(d)]
+        if swept:
+            log.info("removed %d temporary files left by an interrupted run", len(swept))
+        yield swept
+    finally:
+        os.close(fd)
 
 
 def write_manifest(folder: str | Path, manifest: Mapping[str, Any]) -> Path:

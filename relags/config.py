@@ -233,11 +233,17 @@ def load_config(path: str | Path | None = None, overrides: Iterable[str] = ()) -
 
 
 def save_config(cfg: Any, path: str | Path) -> None:
-    """Write a config as YAML (atomically)."""
-    p = Path(path)
-    tmp = p.with_name(p.name + ".tmp")
-    tmp.write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))
-    tmp.replace(p)
+    """Write a config as YAML atomically.
+
+    Through :func:`relags.io._atomic.atomic_write`: a unique ``.<name>.*.tmp`` beside the target,
+    fsynced, then renamed, so two concurrent writers never share a temporary file and a killed one
+    leaves only a name that :func:`relags.artifacts.remove_temp_files` sweeps.
+    """
+    from relags.io._atomic import atomic_write
+
+    text = yaml.safe_dump(to_dict(cfg), sort_keys=False)  # encode first: a bad value leaves no file
+    with atomic_write(path, "w") as fh:
+        fh.write(text)
 
 
 def field_help(cls: type) -> dict[str, str]:

@@ -88,6 +88,26 @@ def test_yaml_round_trip_preserves_every_value_and_the_hash(tmp_path):
     assert sorted(os.listdir(tmp_path)) == ["run.yaml"]  # no temporary file left
 
 
+def test_save_config_never_touches_a_fixed_temporary_name_beside_the_target(tmp_path):
+    other = tmp_path / "run.yaml.tmp"  # what another writer (or a killed one) holds under the old fixed name
+    other.write_text("another writer's half file")
+    save_config(RunConfig(), tmp_path / "run.yaml")
+    assert other.read_text() == "another writer's half file"
+    assert load_config(tmp_path / "run.yaml") == RunConfig()
+    assert sorted(os.listdir(tmp_path)) == ["run.yaml", "run.yaml.tmp"]
+
+
+def test_concurrent_save_config_calls_on_one_path_all_succeed_and_leave_one_whole_file(tmp_path):
+    from concurrent.futures import ThreadPoolExecutor
+
+    p = tmp_path / "config.yaml"
+    cfgs = [load_config(None, [f"hierarchy.knn_k={k}"]) for k in range(1, 17)]
+    with ThreadPoolExecutor(8) as pool:
+        list(pool.map(lambda c: save_config(c, p), cfgs * 4))  # a shared temporary name fails some renames
+    assert load_config(p) in cfgs
+    assert sorted(os.listdir(tmp_path)) == ["config.yaml"]
+
+
 def test_overrides_apply_after_the_file_in_order(tmp_path):
     p = tmp_path / "c.yaml"
     p.write_text("hierarchy:\n  knn_k: 7\n  seed: 3\n")

@@ -8,10 +8,12 @@ format). Encoders load lazily and are cached per process.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
+import threading
 from pathlib import Path
-from typing import Protocol, Sequence
+from typing import Iterator, Protocol, Sequence
 
 import numpy as np
 
@@ -35,8 +37,37 @@ def _unit(x: np.ndarray) -> np.ndarray:
     return x / np.maximum(n, 1e-12)
 
 
+_TORCH_THREADS = threading.Lock()
+
+
+@contextlib.contextmanager
+def one_torch_thread() -> Iterator[None]:
+    """Run torch on one intra-op thread inside the block, restoring the caller's count after.
+
+    A CPU matmul's reduction order depends on torch's thread count, so the same text encoded by
+    processes with different counts (a 16-core shell, a single-threaded Dask worker) differs in the
+    last bits (up to 2.6e-7 for MiniLM), and a cache would keep whichever process wrote it first.
+    The lock keeps two threads from interleaving their save and restore.
+    """
+    import torch
+
+    with _TORCH_THREADS:
+        before = torch.get_num_threads()
+        if before != 1:
+            torch.set_num_threads(1)
+        try:
+            yield
+        finally:
+            if before != 1:
+                torch.set_num_threads(before)
+
+
 class SentenceTransformerEncoder:
-    """A sentence-transformers model with an in-process memo of encoded strings."""
+    """A sentence-transformers model with an in-process memo of encoded strings.
+
+    Encodes on one torch thread (:func:`one_torch_thread`): the vectors are the same bits whatever
+    the process's thread count.
+    """
 
     def __init__(self, model, name: str):
         self._model = model
@@ -50,7 +81,9 @@ class SentenceTransformerEncoder:
         texts = [str(t) for t in texts]
         todo = sorted({t for t in texts if t not in self._memo})
         if todo:
-            vecs = _unit(self._model.encode(todo, batch_size=64, convert_to_numpy=True, show_progress_bar=False))
+            with one_torch_thread():
+                vecs = self._model.encode(todo, batch_size=64, convert_to_numpy=True, show_progress_bar=False)
+            vecs = _unit(vecs)
             self._memo.update(zip(todo, vecs))
         if not texts:
             return np.zeros((0, self.dim), np.float32)

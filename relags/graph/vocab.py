@@ -44,8 +44,13 @@ def cache_dir() -> Path:
     return Path(os.environ.get("RELAGS_CACHE") or Path.home() / ".cache" / "relags")
 
 
+_CACHE_VERSION = 2
+"""Part of the cache key. 2: encoders encode on one torch thread; files written before that hold
+the writer's thread-count-dependent bits and are ignored."""
+
+
 def _key(encoder_name: str, names: Sequence[str]) -> tuple[str, str]:
-    digest = hashlib.sha256("\n".join(names).encode()).hexdigest()[:12]
+    digest = hashlib.sha256("\n".join((f"v{_CACHE_VERSION}", *names)).encode()).hexdigest()[:12]
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", encoder_name), digest
 
 

@@ -147,8 +147,33 @@ def _read_cameras_txt(path: Path) -> dict[int, tuple[str, list[float], tuple[int
             need = MODEL_IDS[model][1]
             raise CameraError(path, f"camera {cid}: model {model} needs {need} parameters, got {len(params)}")
         _check_size(path, cid, w, h)
+        _check_new_camera(path, cid, cams)
         cams[cid] = (model, params, (w, h))
     return cams
+
+
+def _check_new_camera(path: Path, cid: int, cams: dict) -> None:
+    # a second definition would silently replace the first one's intrinsics for every image using it
+    if cid in cams:
+        raise CameraError(path, f"duplicate camera id {cid}")
+
+
+def _check_unique_images(path: Path, images: Sequence[tuple[int, list, list, int, str]]) -> None:
+    """Reject repeated image ids and repeated names: one id would pose two images, and two images of
+    one view name (``a.png`` and ``a.jpg`` too, both view ``a``) would share its masks and features."""
+    names: dict[int, str] = {}
+    views: dict[str, tuple[int, str]] = {}
+    for iid, _, _, _, name in images:
+        if iid in names:
+            raise CameraError(path, f"duplicate image id {iid} ({names[iid]!r} and {name!r})")
+        names[iid] = name
+        view = image_stem(name)
+        if view in views:
+            jid, other = views[view]
+            same = f"duplicate image name {name!r}"
+            what = same if other == name else f"image names {other!r} and {name!r} are both view {view!r}"
+            raise CameraError(path, f"{what} (images {jid} and {iid})")
+        views[view] = (iid, name)
 
 
 def _check_size(path: Path, cid: int, w: int, h: int) -> None:
@@ -263,6 +288,7 @@ def _read_cameras_bin(path: Path) -> dict[int, tuple[str, list[float], tuple[int
             raise CameraError(path, f"camera {cid}: unknown camera model id {mid}")
         model, n = MODELS[mid]
         _check_size(path, cid, w, h)
+        _check_new_camera(path, cid, cams)
         cams[cid] = (model, list(r.take("d" * n)), (w, h))
     return cams
 
@@ -321,7 +347,7 @@ def read_colmap(folder: str | Path) -> list[Camera]:
 
     Raises:
         CameraError: missing files, malformed or truncated data, unsupported models, an image
-            referencing an unknown camera.
+            referencing an unknown camera, a repeated camera id, image id or image name.
     """
     folder = Path(folder)
     ext, cpath, ipath = _model_files(folder)
@@ -329,6 +355,7 @@ def read_colmap(folder: str | Path) -> list[Camera]:
     images = _read_images_bin(ipath) if ext == "bin" else _read_images_txt(ipath)
     if not images:
         raise CameraError(ipath, "COLMAP model registers no images")
+    _check_unique_images(ipath, images)
     warned: set = set()
     out = []
     for iid, q, t, cid, name in sorted(images, key=lambda im: im[0]):

@@ -262,6 +262,66 @@ def test_colmap_image_with_an_unknown_camera_is_rejected(tmp_path):
     expect(CameraError, "image 1 (a.png) refers to camera 9", tmp_path / "images.txt", read_cameras, tmp_path)
 
 
+_PINHOLE = "64 48 50 50 32 24"
+
+
+@pytest.mark.parametrize(
+    "cameras,images,bad,words",
+    [
+        (f"1 PINHOLE {_PINHOLE}\n1 PINHOLE 32 24 20 20 16 12\n", "1 1 0 0 0 0 0 0 1 a.png\n\n", "cameras.txt",
+         "duplicate camera id 1"),
+        (f"1 PINHOLE {_PINHOLE}\n", "3 1 0 0 0 0 0 0 1 a.png\n\n3 1 0 0 0 0 0 1 1 b.png\n\n", "images.txt",
+         "duplicate image id 3 ('a.png' and 'b.png')"),
+        (f"1 PINHOLE {_PINHOLE}\n", "1 1 0 0 0 0 0 0 1 a.png\n\n2 1 0 0 0 0 0 1 1 a.png\n\n", "images.txt",
+         "duplicate image name 'a.png' (images 1 and 2)"),
+        (f"1 PINHOLE {_PINHOLE}\n", "1 1 0 0 0 0 0 0 1 a.png\n\n2 1 0 0 0 0 0 1 1 a.JPG\n\n", "images.txt",
+         "image names 'a.png' and 'a.JPG' are both view 'a' (images 1 and 2)"),
+    ],
+    ids=["camera-id", "image-id", "image-name", "image-view"],
+)  # fmt: skip
+def test_colmap_text_duplicate_ids_and_names_are_rejected(tmp_path, cameras, images, bad, words):
+    (tmp_path / "cameras.txt").write_text(cameras)
+    (tmp_path / "images.txt").write_text(images)
+    expect(CameraError, words, tmp_path / bad, read_cameras, tmp_path)
+
+
+def _with_binary_record(path, index: int, field: int, value) -> None:
+    """Rewrite one id (``field`` 0) or the name (``field`` -1) of record ``index`` of a COLMAP binary file
+    written by :func:`write_colmap_binary` (cameras: 56-byte records; images: name-terminated records)."""
+    data = bytearray(path.read_bytes())
+    if path.name == "cameras.bin":
+        struct.pack_into("<i", data, 8 + 56 * index, value)
+        path.write_bytes(bytes(data))
+        return
+    starts, pos = [], 8
+    while pos < len(data):
+        starts.append(pos)
+        pos = data.index(b"\x00", pos + 64) + 9
+    start = starts[index]
+    if field == 0:
+        struct.pack_into("<i", data, start, value)
+        path.write_bytes(bytes(data))
+    else:
+        end = data.index(b"\x00", start + 64)
+        path.write_bytes(bytes(data[: start + 64]) + value.encode() + bytes(data[end:]))
+
+
+@pytest.mark.parametrize(
+    "bad,index,field,value,words",
+    [
+        ("cameras.bin", 2, 0, 1, "duplicate camera id 1"),
+        ("images.bin", 2, 0, 2, "duplicate image id 2 ('view_001.png' and 'view_002.png')"),
+        ("images.bin", 2, -1, "view_000.png", "duplicate image name 'view_000.png' (images 1 and 3)"),
+        ("images.bin", 1, -1, "view_000.jpg", "image names 'view_000.png' and 'view_000.jpg' are both view 'view_000'"),
+    ],
+    ids=["camera-id", "image-id", "image-name", "image-view"],
+)
+def test_colmap_binary_duplicate_ids_and_names_are_rejected(tmp_path, bad, index, field, value, words):
+    write_colmap_binary(ring_cameras(3), tmp_path)
+    _with_binary_record(tmp_path / bad, index, field, value)
+    expect(CameraError, words, tmp_path / bad, read_cameras, tmp_path)
+
+
 def test_colmap_fisheye_model_is_rejected(tmp_path):
     (tmp_path / "cameras.txt").write_text("1 OPENCV_FISHEYE 64 48 50 50 32 24 0 0 0 0\n")
     (tmp_path / "images.txt").write_text("1 1 0 0 0 0 0 0 1 a.png\n\n")

@@ -1,0 +1,71 @@
+"""``relags process`` holds the output folder's lock like the batch flows and sweeps a killed run's temporaries."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from relags import artifacts as A
+
+from tiny_synth import OVERRIDES
+
+
+def _process(scene: Path, out: Path) -> int:
+    from flows.cli import main
+
+    argv = ["process", str(scene), "--dataset", "synthetic", "--out", str(out), "--no-evaluate"]
+    return main(argv + [x for o in OVERRIDES for x in ("--set", o)])
+
+
+@pytest.fixture(scope="module")
+def processed(tiny_root, tmp_path_factory):
+    """(scene folder, output folder) after one complete ``relags process`` run."""
+    scene = tiny_root / "scene_000"
+    out = tmp_path_factory.mktemp("process_cli") / "scene_000"
+    assert _process(scene, out) == 0
+    return scene, out
+
+
+def _outputs(out: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(out.glob("*.parquet"))}
+
+
+def test_process_sweeps_the_temporaries_a_killed_run_left_and_keeps_the_outputs(processed, capsys):
+    scene, out = processed
+    before = _outputs(out)
+    stale = [out / ".gaussians.parquet.0123abcd.tmp", out / ".manifest.json.k1ll3d.tmp", out / "config.yaml.tmp",
+             out / "annotations" / ".relationships.json.5a1e.tmp"]  # fmt: skip
+    stale[-1].parent.mkdir(exist_ok=True)
+    for p in stale:
+        p.write_bytes(b"half a file")
+    keep = out / "notes.tmp"  # not one of ours: left alone
+    keep.write_text("user file")
+    capsys.readouterr()
+    assert _process(scene, out) == 0
+    assert [p for p in stale if p.exists()] == [] and keep.read_text() == "user file"
+    assert _outputs(out) == before and before  # every stage was current: the artifacts are untouched
+    assert A.read_manifest(out)["status"] == "complete"
+    assert "(current)" in capsys.readouterr().out
+
+
+def test_a_second_process_run_on_the_same_folder_is_refused_with_one_line_and_exit_code_2(processed, capsys):
+    scene, out = processed
+    holder = subprocess.Popen(  # another run in flight: it holds <out>/.relags.lock until its stdin closes
+        [sys.executable, "-c", "import fcntl, os, sys; fd = os.open(sys.argv[1], os.O_RDWR | os.O_CREAT);"
+         "fcntl.flock(fd, fcntl.LOCK_EX); print('locked', flush=True); sys.stdin.read()", str(out / A.LOCK_NAME)],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        capsys.readouterr()
+        assert _process(scene, out) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.count("\n") == 0, err
+        assert err.startswith(f"relags: error: {out}: another relags run is writing this output folder"), err
+    finally:
+        holder.stdin.close()
+        holder.wait(30)
+    assert _process(scene, out) == 0  # the kernel released the lock with its holder
