@@ -5,6 +5,11 @@ processed in rounds of ``chunk`` depth-ordered splats at once, [tiles, chunk, 25
 a round the transmittance is an exclusive cumulative product; a splat is blended where
 T·Π(1 − α) ≥ 1e-4 — a prefix of the round, since that product only falls — which reproduces the
 sequential stop rule exactly. Geometry is float64, so footprints agree with the CPU path.
+
+The active tiles of a round go through in batches of at most ``batch_elements // (chunk · 256)``
+tiles, so the blending temporaries are bounded whatever the image size. Every tile's state
+(transmittance, stop flag, colour, dominant) is its own and the per-Gaussian sums are still added
+round by round in tile order, so the batch size changes no value (on the CPU, bit for bit).
 """
 
 from __future__ import annotations
@@ -21,6 +26,18 @@ from relags.render._sh import C0, C1, C2, C3
 from relags.scene import Camera, GaussianScene
 
 F64 = torch.float64
+
+#: Elements of the largest [tiles, chunk, 256] tensor of one blending batch (``max(chunk, Dc)`` for
+#: ``chunk`` when tracing Dc-dimensional codes), per device type. About ten float64 temporaries of
+#: that size are alive at once, so the loop needs some 80 bytes per element: ~80 MiB on the CPU,
+#: ~1.3 GiB on CUDA, whatever the image size (one batch of all tiles of a 1000×700 view at chunk
+#: 16 is 11M elements). On the CPU 2**20 (256 tiles at chunk 16) was also faster than one batch of
+#: all tiles on a 1M-Gaussian 1000×700 view (1.4–1.7× at one thread, a smaller working set), except
+#: with the cores oversubscribed, where every op's thread barrier stalls and more ops cost more. On
+#: CUDA 2**24 is 1024 tiles at chunk 64, enough that kernel launches stay cheap (not timed on a GPU).
+BATCH_ELEMENTS = {"cpu": 2**20, "cuda": 2**24}
+#: Gaussians per block of the SH colour evaluation (its [block, K, 3] float64 temporaries).
+SH_BLOCK = 2**16
 
 
 def _device(device: str) -> torch.device:
@@ -110,10 +127,22 @@ def project_torch(scene: GaussianScene, camera: Camera, near: float, dev: torch.
 
 
 def sh_colors_torch(scene: GaussianScene, camera: Camera, dev: torch.device) -> torch.Tensor:
-    """(N, 3) float64 max(0, 0.5 + SH(dir)), dir = normalise(centre − camera centre)."""
-    means = torch.as_tensor(np.asarray(scene.means), device=dev).to(F64)
-    sh = torch.as_tensor(np.asarray(scene.sh), device=dev).to(F64)
-    d = means - torch.as_tensor(np.asarray(camera.center, np.float64), device=dev)
+    """(N, 3) float64 max(0, 0.5 + SH(dir)), dir = normalise(centre − camera centre).
+
+    Evaluated in blocks of :data:`SH_BLOCK` Gaussians: the float64 coefficients and their products
+    with the basis are (block, K, 3), not (N, K, 3) (~0.8 GB at 1M Gaussians of degree 3).
+    """
+    means = torch.as_tensor(np.asarray(scene.means), device=dev)
+    sh = torch.as_tensor(np.asarray(scene.sh), device=dev)
+    eye = torch.as_tensor(np.asarray(camera.center, np.float64), device=dev)
+    out = torch.empty((means.shape[0], 3), dtype=F64, device=dev)
+    for i in range(0, means.shape[0], SH_BLOCK):
+        out[i : i + SH_BLOCK] = _sh_block(means[i : i + SH_BLOCK].to(F64), sh[i : i + SH_BLOCK].to(F64), eye)
+    return out
+
+
+def _sh_block(means: torch.Tensor, sh: torch.Tensor, eye: torch.Tensor) -> torch.Tensor:
+    d = means - eye
     d = d / d.norm(dim=1, keepdim=True).clamp_min(1e-300)
     x, y, z = d.unbind(1)
     one = torch.ones_like(x)
@@ -165,13 +194,45 @@ def _alpha_round(kind, g, px, py, rect, mean2d, params, opac, near):
     return torch.where(valid & (alpha >= _cpu.ALPHA_MIN), alpha, torch.zeros_like(alpha))
 
 
+def _bin_tiles(rect: torch.Tensor, order: torch.Tensor, ntx: int, n_tiles: int):
+    """The (tile, Gaussian) pairs of the depth-ordered Gaussians ``order``, stably grouped by tile.
+
+    Returns the Gaussian ids tile after tile, each tile's in depth order (P,), and per tile the
+    count and the offset of its list (n_tiles,). Integer arithmetic, in place where it can be, so
+    few (P,) int64 temporaries are alive at once.
+    """
+    TS, dev = _cpu.TILE, rect.device
+    r = rect[order]
+    tx0, ty0 = r[:, 0] // TS, r[:, 2] // TS
+    nx = r[:, 1] // TS - tx0 + 1
+    cnt = nx * (r[:, 3] // TS - ty0 + 1)
+    pg = torch.repeat_interleave(torch.arange(order.numel(), device=dev), cnt)  # [P] depth rank of each pair
+    local = torch.arange(pg.numel(), device=dev)
+    local -= (torch.cumsum(cnt, 0) - cnt)[pg]  # [P] rank of the pair within its Gaussian's rectangle
+    nxp = nx[pg]
+    ptile = (ty0 * ntx + tx0)[pg]
+    ptile += (local // nxp) * ntx
+    ptile += local % nxp
+    del local, nxp
+    tile_list = order[pg[torch.sort(ptile, stable=True).indices]]
+    tile_cnt = torch.bincount(ptile, minlength=n_tiles)
+    return tile_list, tile_cnt, torch.cumsum(tile_cnt, 0) - tile_cnt
+
+
 def rasterize_torch(scene, camera, *, color=True, dominant=False, max_weight=False, trace=None,
-                    background: Sequence[float] = (0.0, 0.0, 0.0), device="cuda", near=0.2, chunk=None):  # fmt: skip
-    """The torch path of :func:`relags.render.rasterize` (same arguments and result)."""
+                    background: Sequence[float] = (0.0, 0.0, 0.0), device="cuda", near=0.2, chunk=None,
+                    batch_elements=None):  # fmt: skip
+    """The torch path of :func:`relags.render.rasterize` (same arguments and result).
+
+    ``chunk`` splats per tile and round (default 64 on CUDA, 16 on the CPU); ``batch_elements`` bounds
+    the [tiles, chunk, 256] tensors of one batch of tiles (default :data:`BATCH_ELEMENTS`). Neither
+    changes the result.
+    """
     from relags.render.raster import RasterResult, _check_trace
 
     dev = _device(device)
     chunk = chunk or (64 if dev.type == "cuda" else 16)
+    batch_elements = batch_elements or BATCH_ELEMENTS[dev.type]
     H, W, n = int(camera.height), int(camera.width), scene.n
     depth, rect, mean2d, params = project_torch(scene, camera, near, dev)
     valid = torch.nonzero(rect[:, 0] <= rect[:, 1]).squeeze(1)
@@ -179,22 +240,11 @@ def rasterize_torch(scene, camera, *, color=True, dominant=False, max_weight=Fal
     TS = _cpu.TILE
     ntx, nty = (W + TS - 1) // TS, (H + TS - 1) // TS
     n_tiles = ntx * nty
-    # pairs (tile, Gaussian) in depth order, then stably grouped by tile
-    r = rect[order]
-    tx0, tx1, ty0, ty1 = r[:, 0] // TS, r[:, 1] // TS, r[:, 2] // TS, r[:, 3] // TS
-    nx, ny = tx1 - tx0 + 1, ty1 - ty0 + 1
-    cnt = nx * ny
-    pg = torch.repeat_interleave(torch.arange(order.numel(), device=dev), cnt)
-    start = torch.cumsum(cnt, 0) - cnt
-    local = torch.arange(pg.numel(), device=dev) - start[pg]
-    ptile = (ty0[pg] + local // nx[pg]) * ntx + tx0[pg] + local % nx[pg]
-    srt = torch.sort(ptile, stable=True).indices
-    tile_list = order[pg[srt]]
-    tile_cnt = torch.bincount(ptile, minlength=n_tiles)
-    tile_off = torch.cumsum(tile_cnt, 0) - tile_cnt
+    tile_list, tile_cnt, tile_off = _bin_tiles(rect, order, ntx, n_tiles)
 
     opac = torch.as_tensor(np.asarray(scene.opacities), device=dev).to(F64)
     colors = sh_colors_torch(scene, camera, dev) if color else None
+    Dc = 0
     if trace is not None:
         labels_np, codes_np = _check_trace(trace, H, W)
         labels = torch.as_tensor(labels_np, device=dev).long()
@@ -215,44 +265,47 @@ def rasterize_torch(scene, camera, *, color=True, dominant=False, max_weight=Fal
     col = torch.zeros((n_tiles, TS * TS, 3), dtype=F64, device=dev)
     bestw = torch.zeros((n_tiles, TS * TS), dtype=F64, device=dev)
     best = torch.full((n_tiles, TS * TS), -1, dtype=torch.int64, device=dev)
-    if trace is not None:
-        pix_lab = labels[:, pv.clamp_max(H - 1), pu.clamp_max(W - 1)]  # [S, n_tiles, 256]
     arange_c = torch.arange(chunk, device=dev)
     max_len = int(tile_cnt.max()) if n_tiles and tile_list.numel() else 0
+    batch = max(1, batch_elements // (TS * TS * max(chunk, Dc)))  # tiles per batch
     for r0 in range(0, max_len, chunk):
-        act = torch.nonzero((tile_cnt > r0) & ~done.all(1)).squeeze(1)
-        if act.numel() == 0:
+        active = torch.nonzero((tile_cnt > r0) & ~done.all(1)).squeeze(1)
+        if active.numel() == 0:
             break
-        pos = r0 + arange_c[None, :]  # [A, C]
-        g = torch.where(pos < tile_cnt[act, None], tile_list[(tile_off[act, None] + pos).clamp_max(tile_list.numel() - 1)],
-                        torch.full_like(pos, -1))  # fmt: skip
-        px = (pu[act] + 0.5).to(F64)[:, None, :]
-        py = (pv[act] + 0.5).to(F64)[:, None, :]
-        alpha = _alpha_round(scene.kind, g, px, py, rect, mean2d, params, opac, near)  # [A, C, P]
-        alpha = alpha * (~done[act])[:, None, :]
-        incl = torch.cumprod(1.0 - alpha, 1) * T[act][:, None, :]
-        blended = (alpha > 0) & (incl >= _cpu.T_MIN)
-        stopped = ((alpha > 0) & ~blended).any(1)
-        excl = torch.cat([T[act][:, None, :], incl[:, :-1]], 1)
-        w = torch.where(blended, alpha * excl, torch.zeros_like(alpha))
-        T[act] = T[act] * torch.where(blended, 1.0 - alpha, torch.ones_like(alpha)).prod(1)
-        done[act] |= stopped
-        gi = torch.where(g >= 0, g, torch.full_like(g, n))  # padding -> slot n
-        if color:
-            col[act] += torch.bmm(w.transpose(1, 2), colors[g.clamp_min(0)])  # [A, P, 3]; padding has w = 0
-        if dominant:
-            m, idx = w.max(1)  # first maximal index along the depth order
-            upd = m > bestw[act]
-            bestw[act] = torch.where(upd, m, bestw[act])
-            best[act] = torch.where(upd, torch.gather(g, 1, idx), best[act])
-        if max_weight:
-            mw_acc.scatter_reduce_(0, gi.reshape(-1), w.amax(2).reshape(-1), reduce="amax")
-        if trace is not None:
-            count_acc.index_add_(0, gi.reshape(-1), (w > 0).sum(2).reshape(-1))
-            for s in range(S):
-                lab = pix_lab[s, act]  # [A, P]
-                cv = torch.where((lab >= 0)[..., None], codes[lab.clamp_min(0)], torch.zeros((), dtype=F64, device=dev))
-                trace_acc[s].index_add_(0, gi.reshape(-1), torch.bmm(w, cv).reshape(-1, Dc))
+        for act in active.split(batch):  # each tile's state is its own: batching changes no value
+            pos = r0 + arange_c[None, :]  # [A, C]
+            g = torch.where(pos < tile_cnt[act, None],
+                            tile_list[(tile_off[act, None] + pos).clamp_max(tile_list.numel() - 1)],
+                            torch.full_like(pos, -1))  # fmt: skip
+            px = (pu[act] + 0.5).to(F64)[:, None, :]
+            py = (pv[act] + 0.5).to(F64)[:, None, :]
+            alpha = _alpha_round(scene.kind, g, px, py, rect, mean2d, params, opac, near)  # [A, C, P]
+            alpha = alpha * (~done[act])[:, None, :]
+            incl = torch.cumprod(1.0 - alpha, 1) * T[act][:, None, :]
+            blended = (alpha > 0) & (incl >= _cpu.T_MIN)
+            stopped = ((alpha > 0) & ~blended).any(1)
+            excl = torch.cat([T[act][:, None, :], incl[:, :-1]], 1)
+            w = torch.where(blended, alpha * excl, torch.zeros_like(alpha))
+            T[act] = T[act] * torch.where(blended, 1.0 - alpha, torch.ones_like(alpha)).prod(1)
+            done[act] |= stopped
+            gi = torch.where(g >= 0, g, torch.full_like(g, n))  # padding -> slot n
+            if color:
+                col[act] += torch.bmm(w.transpose(1, 2), colors[g.clamp_min(0)])  # [A, P, 3]; padding has w = 0
+            if dominant:
+                m, idx = w.max(1)  # first maximal index along the depth order
+                upd = m > bestw[act]
+                bestw[act] = torch.where(upd, m, bestw[act])
+                best[act] = torch.where(upd, torch.gather(g, 1, idx), best[act])
+            if max_weight:
+                mw_acc.scatter_reduce_(0, gi.reshape(-1), w.amax(2).reshape(-1), reduce="amax")
+            if trace is not None:
+                count_acc.index_add_(0, gi.reshape(-1), (w > 0).sum(2).reshape(-1))
+                pix_lab = labels[:, pv[act].clamp_max(H - 1), pu[act].clamp_max(W - 1)]  # [S, A, P]
+                for s in range(S):
+                    lab = pix_lab[s]
+                    cv = torch.where((lab >= 0)[..., None], codes[lab.clamp_min(0)],
+                                     torch.zeros((), dtype=F64, device=dev))  # fmt: skip
+                    trace_acc[s].index_add_(0, gi.reshape(-1), torch.bmm(w, cv).reshape(-1, Dc))
 
     def to_image(a):  # [n_tiles, 256, ...] -> [H, W, ...]
         a = a.reshape(nty, ntx, TS, TS, *a.shape[2:]).transpose(1, 2).reshape(nty * TS, ntx * TS, *a.shape[2:])
