@@ -214,14 +214,33 @@ def raster_tiles(
     label and multiplies by the code only when the label changes (S·Dc multiply-adds per label
     run instead of per pixel), in a small per-tile buffer; only pairs that blended write a row.
 
-    The blending loop is compiled once per combination of (kind, do_color, do_dom, do_max,
-    do_trace) actually used (:func:`_raster_kernel`): with the flags constant, the compiler drops
-    the branches and keeps the live values in registers (about 25–30 % faster than one kernel
-    testing the flags per pixel; results are the same bits).
+    The hot combinations (:data:`SPECIALISED`) run a kernel compiled for them alone
+    (:func:`_raster_kernel`): with the flags constant the compiler drops their branches and keeps
+    the live values in registers (1M Gaussians at 1000×700: 11–18 % faster, the same bits). Any
+    other combination runs :func:`_raster_generic`, which tests the flags at run time; one kernel
+    per combination would cost ~20 s of compilation each on first use.
     """
-    fn = _raster_kernel(int(kind), bool(do_color), bool(do_dom), bool(do_max), bool(do_trace))
-    fn(t_begin, t_end, tile_off, tile_key, ntx, width, height, near, rec, rect, col0, labels, codes,
-       out_color, out_T, out_dom, out_domw, pair_max, pair_count, pair_trace)  # fmt: skip
+    flags = (bool(do_color), bool(do_dom), bool(do_max), bool(do_trace))
+    if flags in SPECIALISED:
+        _raster_kernel(int(kind), *flags)(
+            t_begin, t_end, tile_off, tile_key, ntx, width, height, near, rec, rect, col0, labels, codes,
+            out_color, out_T, out_dom, out_domw, pair_max, pair_count, pair_trace,
+        )  # fmt: skip
+    else:
+        _raster_generic(
+            t_begin, t_end, tile_off, tile_key, ntx, width, height, kind, near, rec, rect, col0,
+            flags[0], flags[1], flags[2], flags[3], labels, codes,
+            out_color, out_T, out_dom, out_domw, pair_max, pair_count, pair_trace,
+        )  # fmt: skip
+
+
+SPECIALISED = frozenset({
+    (False, False, True, False),  # max weight only: max_contribution, i.e. MWP
+    (False, False, True, True),  # max weight + trace: the hierarchy's one traced pass per view
+    (True, False, False, False),  # colour only: evaluation renders
+    (True, True, False, False),  # colour + dominant: level images, synthetic ground truth
+})
+"""(do_color, do_dom, do_max, do_trace) combinations that get their own compiled blending kernel."""
 
 
 @functools.lru_cache(maxsize=None)
@@ -243,6 +262,22 @@ def _raster_kernel(kind: int, do_color: bool, do_dom: bool, do_max: bool, do_tra
             )  # fmt: skip
 
     return kernel
+
+
+@nb.njit(parallel=True, cache=True, error_model="numpy")
+def _raster_generic(
+    t_begin, t_end, tile_off, tile_key, ntx, width, height, kind, near, rec, rect, col0,
+    do_color, do_dom, do_max, do_trace, labels, codes,
+    out_color, out_T, out_dom, out_domw, pair_max, pair_count, pair_trace,
+):  # fmt: skip
+    """:func:`raster_tiles` for any flag combination, the flags tested at run time."""
+    base = tile_off[t_begin]
+    for t in nb.prange(t_begin, t_end):
+        _raster_tile(
+            t, base, tile_off, tile_key, ntx, width, height, kind, near, rec, rect, col0,
+            do_color, do_dom, do_max, do_trace, labels, codes,
+            out_color, out_T, out_dom, out_domw, pair_max, pair_count, pair_trace,
+        )  # fmt: skip
 
 
 @nb.njit(inline="always", cache=True, error_model="numpy")

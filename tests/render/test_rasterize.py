@@ -290,3 +290,26 @@ def test_a_zero_near_plane_culls_centres_at_depth_zero():
     assert np.isfinite(r.color).all() and np.isfinite(r.max_weight).all()
     np.testing.assert_allclose(r.max_weight, ref["max_weight"], atol=1e-5)
     np.testing.assert_allclose(r.color, ref["color"], atol=1e-4)
+
+
+@pytest.mark.parametrize("kind", ["3dgs", "2dgs"])
+def test_the_specialised_blending_kernels_equal_the_generic_one_bit_for_bit(kind, monkeypatch):
+    # the hot flag combinations run kernels compiled for them alone; emptying SPECIALISED sends
+    # every call through the generic kernel, which tests the flags at run time
+    from relags.render import _cpu
+
+    cam = camera(width=53, height=37, f=40.0)
+    scene = random_scene(60, kind, 3, seed=11, scale=(0.1, 0.6))
+    labels, codes = _labels_codes(37, 53, s=2, c=6, dc=4, seed=12)
+    assert _cpu.SPECIALISED
+    for do_color, do_dom, do_max, do_trace in sorted(_cpu.SPECIALISED):
+        kw = dict(color=do_color, dominant=do_dom, max_weight=do_max, trace=(labels, codes) if do_trace else None)
+        fast = rasterize(scene, cam, **kw)
+        with monkeypatch.context() as m:
+            m.setattr(_cpu, "SPECIALISED", frozenset())
+            slow = rasterize(scene, cam, **kw)
+        for name in ("alpha", "color", "dominant_id", "dominant_weight", "max_weight", "trace", "trace_count"):
+            a, b = getattr(fast, name), getattr(slow, name)
+            assert (a is None) == (b is None), name
+            if a is not None:
+                assert a.dtype == b.dtype and np.array_equal(a, b), (name, do_color, do_dom, do_max, do_trace)
