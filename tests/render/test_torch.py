@@ -71,9 +71,12 @@ def test_an_unknown_device_is_refused():
 
 @pytest.mark.gpu
 @pytest.mark.parametrize("kind", ["3dgs", "2dgs"])
-def test_cuda_path_matches_numba(kind):
+@pytest.mark.parametrize("batch_elements", [None, 2**16])  # the CUDA default, and many small tile batches
+def test_cuda_path_matches_numba(kind, batch_elements):
+    from relags.render._torch import rasterize_torch
+
     scene = random_scene(3000, kind, 3, seed=12, spread=2.0, scale=(0.02, 0.3))
     cam = camera(331, 247, 260.0, eye=(0.3, -0.2, -5.0))
     labels, codes = _labels_codes(247, 331, s=3, c=40, dc=20, seed=13)
     kw = dict(color=True, dominant=True, max_weight=True, trace=(labels, codes), background=BG)
-    _agree(rasterize(scene, cam, **kw), rasterize(scene, cam, device="cuda", **kw))
+    _agree(rasterize(scene, cam, **kw), rasterize_torch(scene, cam, device="cuda", batch_elements=batch_elements, **kw))
