@@ -149,8 +149,10 @@ def build_plan(
     adapter = get_adapter(dataset)
     variants = dict(variants or {"default": ()})
     refs = adapter.list_scenes(Path(root), list(scenes) if scenes else None)
+    manifest = Path(root) / "manifest.yaml"
+    named_in = manifest if manifest.is_file() else root  # what the error names
     for ref in refs:  # names become folders under the output root too: none may climb out of it
-        check_relative(ref.name, Path(root) / "manifest.yaml" if (Path(root) / "manifest.yaml").is_file() else root, "scene name")
+        check_relative(ref.name, named_in, "scene name")
     specs, failures = [], []
     for ref in refs:
         try:

@@ -444,8 +444,9 @@ TEMP_SUFFIX = ".tmp"
 
 
 def is_temp_name(name: str) -> bool:
-    """Whether ``name`` is a temporary file of this package's atomic writers (``.<target>.<random>.tmp``,
-    or ``config.yaml.tmp``): a writer killed between creating it and renaming it leaves it behind.
+    """Whether ``name`` is a temporary file of this package's atomic writers (``.<target>.<random>.tmp``;
+    also ``config.yaml.tmp``, which ``save_config`` wrote before it used the atomic writer): a writer
+    killed between creating it and renaming it leaves it behind.
 
     >>> is_temp_name(".clusters.parquet.3f2a.tmp"), is_temp_name("config.yaml.tmp"), is_temp_name("clusters.parquet")
     (True, True, False)

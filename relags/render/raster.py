@@ -74,6 +74,10 @@ def _as_f32(a: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float32)
 
 
+_NO_SH = np.zeros((0, 1, 3), np.float32)
+"""The SH argument of a set-up without colour (never read): no N-sized array per view."""
+
+
 class _Workspace:
     """Scratch buffers for N Gaussians of one kind, reused from view to view (first touching
     ~100 MB of fresh pages per view would cost more than sorting); pair buffers grow on demand.
@@ -105,7 +109,7 @@ class _Workspace:
         viewmat = np.ascontiguousarray(camera.viewmat, dtype=np.float64)
         K = np.ascontiguousarray(camera.K, dtype=np.float64)
         campos = np.ascontiguousarray(camera.center, dtype=np.float64)
-        sh = _as_f32(scene.sh) if self.color else np.zeros((scene.n, 1, 3), np.float32)
+        sh = _as_f32(scene.sh) if self.color else _NO_SH  # read only when colour is asked
         fn(_as_f32(scene.means), _as_f32(scene.scales), _as_f32(scene.quats), _as_f32(scene.opacities), sh,
            viewmat, K, campos, int(camera.width), int(camera.height), float(near), self.color,
            self.depth, self.rect, self.rec)  # fmt: skip
