@@ -301,7 +301,8 @@ def _run_load(ctx: StageContext) -> dict[str, pd.DataFrame]:
 def _run_prune(ctx: StageContext) -> dict[str, pd.DataFrame]:
     from relags.prune import prune_gaussians
 
-    res = prune_gaussians(ctx.scene(), ctx.cameras(), ctx.cfg.prune)
+    render = ctx.cfg.render  # in the stage's key (STAGES below), so it must reach the rasteriser
+    res = prune_gaussians(ctx.scene(), ctx.cameras(), ctx.cfg.prune, device=render.device, near=render.near)
     ctx.memo["prune"] = res
     return {"gaussians": gaussians_frame(res)}
 

@@ -1,5 +1,5 @@
-"""Text encoders: the same text gives the same bits whatever torch's thread count, and so does the
-predicate cache (its file holds whichever process wrote it first)."""
+"""Text encoders: a string's vector is a function of the string alone (same bits whatever torch's
+thread count, the batch it came in, what was encoded before it, and which process encoded it)."""
 
 from __future__ import annotations
 
@@ -50,20 +50,45 @@ def test_encodings_are_bit_equal_on_one_and_two_torch_threads_and_the_count_is_r
     np.testing.assert_array_equal(out[1], out[2])
 
 
-def test_predicate_cache_files_written_on_one_and_two_threads_hold_the_same_bytes(minilm_model, threads, tmp_path, monkeypatch):
+def test_a_strings_vector_does_not_depend_on_its_batch_or_on_what_was_encoded_before(minilm_model):
+    from relags.datasets.vocab import classes160
     from relags.encoders import SentenceTransformerEncoder
-    from relags.graph import vocab
 
-    got = {}
-    for n in (1, 2):
-        threads(n)
-        monkeypatch.setenv("RELAGS_CACHE", str(tmp_path / f"cache{n}"))
-        monkeypatch.setattr(vocab, "_MEMO", {})
-        got[n] = vocab.predicate_embeddings(SentenceTransformerEncoder(minilm_model, "minilm"))
-    np.testing.assert_array_equal(got[1], got[2])
-    files = {n: sorted((tmp_path / f"cache{n}").glob("predicates-minilm-*.npy")) for n in (1, 2)}
-    assert [p.name for p in files[1]] == [p.name for p in files[2]] and len(files[1]) == 1
-    assert files[1][0].read_bytes() == files[2][0].read_bytes()
+    preds, classes = list(PREDICATES_3DSSG), list(classes160())
+    alone = np.stack([SentenceTransformerEncoder(minilm_model, "minilm").encode([t])[0] for t in preds])
+    after_classes = SentenceTransformerEncoder(minilm_model, "minilm")
+    after_classes.encode(classes[::-1])
+    mixed = SentenceTransformerEncoder(minilm_model, "minilm").encode([*classes[:40], *preds[::-1], "a wooden chair"])
+    np.testing.assert_array_equal(after_classes.encode(preds), alone)
+    np.testing.assert_array_equal(mixed[40:67][::-1], alone)
+
+
+_CHILD = """
+import sys, numpy as np, torch
+torch.set_num_threads(int(sys.argv[2]))
+from relags.datasets.vocab import classes160
+from relags.encoders import get_encoder
+from relags.graph.vocab import predicate_embeddings
+enc = get_encoder("minilm")
+if sys.argv[3] == "classes-first":
+    enc.encode(list(classes160()))
+np.save(sys.argv[1], predicate_embeddings(enc), allow_pickle=False)
+"""
+
+
+def test_two_processes_with_different_histories_and_thread_counts_give_the_same_predicate_bits(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "HOME": str(tmp_path / "home")}
+    runs = {}
+    for threads_, history in ((1, "fresh"), (2, "classes-first")):
+        out = tmp_path / f"{threads_}-{history}.npy"
+        subprocess.run([sys.executable, "-c", _CHILD, str(out), str(threads_), history], check=True, env=env, timeout=300)
+        runs[history] = np.load(out)
+    assert runs["fresh"].shape == (27, 384)
+    np.testing.assert_array_equal(runs["fresh"], runs["classes-first"])
 
 
 def test_one_torch_thread_restores_the_count_when_the_block_raises(threads):

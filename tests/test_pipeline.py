@@ -133,3 +133,27 @@ def test_peak_memory_covers_an_allocation_made_inside_the_block():
     with P.PeakMemory() as small:
         pass
     assert small.peak_mb < outer.peak_mb - 100  # the high-water mark was reset on entry
+
+
+def test_the_prune_stage_rasterises_with_the_runs_render_near(tiny):
+    """``render`` is in the prune stage's key, so ``render.near`` must reach the rasteriser: with
+    ``near`` past half the Gaussians' nearest view depth, those get no weight in any view."""
+    from dataclasses import replace
+
+    from relags.render import max_contribution
+
+    ctx0 = P.make_context(tiny, RunConfig(), None, stages=("load", "prune"))
+    P.run_stage(ctx0, "load")
+    scene, cams = ctx0.scene(), ctx0.cameras()
+    depth = np.min([scene.means @ c.R[2] + c.t[2] for c in cams], axis=0)  # nearest view depth per centre
+    near = float(np.quantile(depth, 0.5))
+    cfg = RunConfig()
+    cfg = replace(cfg, render=replace(cfg.render, near=near))
+    ctx = P.make_context(tiny, cfg, None, stages=("load", "prune"))
+    for name in ("load", "prune"):
+        P.run_stage(ctx, name)
+    got = ctx.frames["gaussians"]["max_weight"].to_numpy()
+    np.testing.assert_array_equal(got, max_contribution(scene, cams, near=near))
+    assert (got[depth <= near] == 0).all() and (got[depth > near] > 0).any()
+    default = max_contribution(scene, cams, near=RunConfig().render.near)
+    assert (default[depth <= near] > 0).sum() > 0.25 * (depth <= near).sum()  # the default near keeps them

@@ -126,7 +126,6 @@ def no_llm_env(monkeypatch, tmp_path):
     for k in ("RELAGS_LLM_API_KEY", "RELAGS_LLM_BASE_URL", "RELAGS_SETTINGS"):
         monkeypatch.delenv(k, raising=False)
     monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "xdg"))  # no user settings file leaks in
-    monkeypatch.setenv("RELAGS_CACHE", str(tmp_path / "cache"))
 
 
 def _cli(argv) -> int:
@@ -291,31 +290,6 @@ def test_pickle_bearing_npy_inputs_are_refused_with_an_input_error(tmp_path):
     with pytest.raises(InputError, match="pickles are not loaded"):
         load_npy(p, InputError)
     assert not marker.exists()
-
-
-class _ToyEncoder:
-    name, dim = "toy8", 8
-
-    def encode(self, texts):
-        rows = [np.random.default_rng(len(t)).normal(size=self.dim) for t in texts]
-        return np.array([r / np.linalg.norm(r) for r in rows], np.float32).reshape(-1, self.dim)
-
-
-def test_a_pickle_in_the_predicate_cache_is_ignored_never_loaded(tmp_path, monkeypatch):
-    from relags.graph import vocab
-
-    hash_encoder = _ToyEncoder()
-
-    monkeypatch.setenv("RELAGS_CACHE", str(tmp_path))
-    marker = tmp_path / "pwned"
-    names = ("left", "right")
-    key = vocab._key(hash_encoder.name, names)
-    path = tmp_path / f"predicates-{key[0]}-{key[1]}.npy"
-    np.save(path, np.array([_Payload(marker)], dtype=object), allow_pickle=True)
-    vocab._MEMO.pop(key, None)
-    emb = vocab.predicate_embeddings(hash_encoder, names)
-    assert emb.shape == (2, hash_encoder.dim) and not marker.exists()
-    assert np.load(path, allow_pickle=False).dtype == np.float32  # replaced by a plain array
 
 
 UNSAFE = re.compile(

@@ -65,8 +65,12 @@ def one_torch_thread() -> Iterator[None]:
 class SentenceTransformerEncoder:
     """A sentence-transformers model with an in-process memo of encoded strings.
 
-    Encodes on one torch thread (:func:`one_torch_thread`): the vectors are the same bits whatever
-    the process's thread count.
+    Every distinct string is encoded alone (a batch of one) on one torch thread
+    (:func:`one_torch_thread`). A batch pads its strings to the longest one, and the padded
+    matmuls' reduction order changes the last bits, so a string's vector would depend on what was
+    encoded beside it; alone, it is a function of the string, the model and the machine only. The
+    vectors are therefore the same bits whatever the process, its history, its thread count or
+    the batches a caller asks for.
     """
 
     def __init__(self, model, name: str):
@@ -77,14 +81,17 @@ class SentenceTransformerEncoder:
         self.dim = int(dim_of())
         self._memo: dict[str, np.ndarray] = {}
 
+    def _encode_one(self, text: str) -> np.ndarray:
+        vec = self._model.encode([text], batch_size=1, convert_to_numpy=True, show_progress_bar=False)
+        return _unit(vec)[0]
+
     def encode(self, texts: Sequence[str]) -> np.ndarray:
         texts = [str(t) for t in texts]
-        todo = sorted({t for t in texts if t not in self._memo})
+        todo = [t for t in dict.fromkeys(texts) if t not in self._memo]
         if todo:
             with one_torch_thread():
-                vecs = self._model.encode(todo, batch_size=64, convert_to_numpy=True, show_progress_bar=False)
-            vecs = _unit(vecs)
-            self._memo.update(zip(todo, vecs))
+                for t in todo:
+                    self._memo[t] = self._encode_one(t)
         if not texts:
             return np.zeros((0, self.dim), np.float32)
         return np.stack([self._memo[t] for t in texts]).astype(np.float32)

@@ -3,7 +3,8 @@
 Only what Gaussian and point-cloud files need: the header is parsed, the size the header claims is
 checked against the file size BEFORE any array is allocated, and the chosen element is read as a
 numpy structured array in one call. Elements before it may hold scalar properties only (their
-byte size must be computable); elements after it (e.g. mesh faces) are ignored.
+byte size must be computable); elements after it (e.g. mesh faces) are not returned, but they are
+measured: a body that is longer or shorter than the header declares is refused, never read shifted.
 """
 
 from __future__ import annotations
@@ -42,11 +43,13 @@ class PlyElement:
         name: element name (``vertex``, ``face`` ...).
         count: number of items the header declares.
         props: (name, dtype code) for scalar properties, (name, None) for list properties.
+        lists: (count dtype code, item dtype code) of each list property, in order.
     """
 
     name: str
     count: int
     props: tuple[tuple[str, str | None], ...]
+    lists: tuple[tuple[str, str], ...] = ()
 
     @property
     def has_lists(self) -> bool:
@@ -122,13 +125,16 @@ def read_header(path: str | Path) -> PlyHeader:
             if len(tok) != 3 or not tok[2].isdigit():
                 raise PlyError(path, f"PLY header line {no}: malformed element line {line.strip()!r}")
             if cur is not None:
-                elements.append(PlyElement(cur[0], cur[1], tuple(cur[2])))
-            cur = (tok[1], int(tok[2]), [])
+                elements.append(PlyElement(cur[0], cur[1], tuple(cur[2]), tuple(cur[3])))
+            cur = (tok[1], int(tok[2]), [], [])
         elif tok[0] == "property":
             if cur is None:
                 raise PlyError(path, f"PLY header line {no}: property before any element")
             if len(tok) == 5 and tok[1] == "list":
+                if tok[2] not in PLY_TYPES or tok[3] not in PLY_TYPES or PLY_TYPES[tok[2]][0] not in "iu":
+                    raise PlyError(path, f"PLY header line {no}: malformed list property {line.strip()!r}")
                 cur[2].append((tok[4], None))
+                cur[3].append((PLY_TYPES[tok[2]], PLY_TYPES[tok[3]]))
             elif len(tok) == 3 and tok[1] in PLY_TYPES:
                 cur[2].append((tok[2], PLY_TYPES[tok[1]]))
             else:
@@ -136,7 +142,7 @@ def read_header(path: str | Path) -> PlyHeader:
         else:
             raise PlyError(path, f"PLY header line {no}: unknown keyword {tok[0]!r}")
     if cur is not None:
-        elements.append(PlyElement(cur[0], cur[1], tuple(cur[2])))
+        elements.append(PlyElement(cur[0], cur[1], tuple(cur[2]), tuple(cur[3])))
     if fmt is None:
         raise PlyError(path, "PLY header has no format line")
     for e in elements:
@@ -196,14 +202,129 @@ def _read_binary(path: Path, hdr: PlyHeader, idx: int) -> np.ndarray:
             f"header declares {el.count} {el.name} items ({need} bytes) but the file has {hdr.file_size} bytes "
             f"(room for {have}): truncated or corrupt",
         )
-    if idx == len(hdr.elements) - 1 and need < hdr.file_size:
-        log.warning("%s: %d trailing bytes after the last PLY element are ignored", path, hdr.file_size - need)
+    _check_body_length(path, hdr, idx, order, offset)
     with open(path, "rb") as f:
         f.seek(offset)
         data = np.fromfile(f, dtype=dt, count=el.count)
     if data.shape[0] != el.count:
         raise PlyError(path, f"PLY file ended after {data.shape[0]} of {el.count} {el.name} items")
     return data.astype(el.dtype("="), copy=False)
+
+
+def _mismatch(path: Path, el: PlyElement, item: int, body: int, extra: str = "") -> PlyError:
+    declared = el.count * item
+    return PlyError(
+        path,
+        f"header declares {el.count} {el.name} items x {item} bytes = {declared}{extra}, body holds {body}: "
+        "the header does not describe the data (a missing or extra property, or a wrong count)",
+    )
+
+
+def _check_body_length(path: Path, hdr: PlyHeader, idx: int, order: str, offset: int) -> None:
+    """Refuse a binary file whose body is not exactly what its header declares.
+
+    A body longer than declared means the header lost a property or undercounts the items, and
+    reading it would return shifted or truncated values. Elements after ``idx`` are measured too:
+    scalar ones by size, list ones by walking their counts (:func:`_list_element_bytes`).
+    """
+    el = hdr.elements[idx]
+    item = el.dtype(order).itemsize
+    pos = offset + el.count * item
+    rest = hdr.elements[idx + 1 :]
+    if any(e.has_lists for e in rest):
+        with open(path, "rb") as f:
+            f.seek(pos)
+            tail = np.frombuffer(f.read(), np.uint8)
+        used = 0
+        for e in rest:
+            n = _list_element_bytes(tail[used:], e, order) if e.has_lists else e.count * e.dtype(order).itemsize
+            if n is None or used + n > tail.size:
+                raise _mismatch(path, el, item, hdr.file_size - offset, f" (+ the {e.name!r} element, which does not fit after it)")
+            used += n
+        after = used
+    else:
+        after = sum(e.count * e.dtype(order).itemsize for e in rest)
+    body = hdr.file_size - offset
+    if body != el.count * item + after:
+        extra = f" (+ {after} bytes of later elements)" if rest else ""
+        raise _mismatch(path, el, item, body, extra)
+
+
+def _list_element_bytes(buf: np.ndarray, el: PlyElement, order: str) -> int | None:
+    """Bytes that ``el.count`` items of an element with list properties take at the start of ``buf``
+    (None when they run past it). One vectorised check when every list has the first item's length
+    (mesh triangles), else a walk over the items."""
+    sizes = []
+    li = iter(el.lists)
+    for _, t in el.props:
+        if t is None:
+            ct, it = next(li)
+            sizes.append((np.dtype(order + ct), np.dtype(it).itemsize))
+        else:
+            sizes.append((None, np.dtype(t).itemsize))
+    if el.count == 0:
+        return 0
+
+    def lengths_at(pos: int) -> tuple[int, list[int]] | None:
+        lens = []
+        for ct, isz in sizes:
+            if ct is None:
+                pos += isz
+                continue
+            if pos + ct.itemsize > buf.size:
+                return None
+            k = int(buf[pos : pos + ct.itemsize].view(ct)[0])
+            if k < 0:
+                return None
+            lens.append(k)
+            pos += ct.itemsize + k * isz
+        return pos, lens
+
+    first = lengths_at(0)
+    if first is None:
+        return None
+    stride, lens0 = first
+    if stride * el.count <= buf.size:  # uniform? every item's counts equal the first's
+        rows = buf[: stride * el.count].reshape(el.count, stride)
+        pos, ok, li_k = 0, True, iter(lens0)
+        for ct, isz in sizes:
+            if ct is None:
+                pos += isz
+                continue
+            k = next(li_k)
+            col = np.ascontiguousarray(rows[:, pos : pos + ct.itemsize]).view(ct).ravel()
+            ok = ok and bool((col == k).all())
+            pos += ct.itemsize + k * isz
+        if ok:
+            return stride * el.count
+    pos = 0
+    for _ in range(el.count):
+        nxt = lengths_at(pos)
+        if nxt is None:
+            return None
+        pos = nxt[0]
+    return pos if pos <= buf.size else None
+
+
+def _check_ascii_rest(path: Path, f, hdr: PlyHeader, idx: int) -> None:
+    """After element ``idx``'s lines: the later elements' lines, then nothing but white space.
+
+    Extra lines mean the header undercounts the items; reading would silently drop them.
+    """
+    el = hdr.elements[idx]
+    for e in hdr.elements[idx + 1 :]:
+        for i in range(e.count):
+            if not f.readline():
+                raise PlyError(path, f"PLY file ended after {i} of {e.count} {e.name} lines: truncated")
+    extra = sum(1 for line in f if line.strip())
+    if extra:
+        later = sum(e.count for e in hdr.elements[idx + 1 :])
+        more = f" (+ {later} lines of later elements)" if later else ""
+        raise PlyError(
+            path,
+            f"header declares {el.count} {el.name} lines{more}, body holds {el.count + later + extra}: "
+            "the header does not describe the data (a wrong count)",
+        )
 
 
 def _read_ascii(path: Path, hdr: PlyHeader, idx: int) -> np.ndarray:
@@ -234,6 +355,7 @@ def _read_ascii(path: Path, hdr: PlyHeader, idx: int) -> np.ndarray:
                 raise PlyError(path, f"PLY file ended after {i} of {el.count} {el.name} lines: truncated")
             if not line.strip():
                 raise PlyError(path, f"ASCII {el.name} line {i} is blank")
+        _check_ascii_rest(path, f, hdr, idx)
         f.seek(start)
         try:
             # Every PLY scalar type (at most 32-bit integers) is exact in float64.

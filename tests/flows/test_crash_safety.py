@@ -257,21 +257,9 @@ def compare_with_reference(out: Path, run_id: str, reference) -> None:
 
 
 def _env(tmp_path: Path, **extra) -> dict:
-    # the reference's predicate-embedding cache ($RELAGS_CACHE) is shared on purpose: embeddings
-    # computed with 1 thread (a Dask worker) and with N threads differ by ~3e-7, which shows in
-    # the edges' float32 scores, so a fresh cache would make the comparison depend on who fills it
     env = {**os.environ, "PYTHONUNBUFFERED": "1", **extra}
     env.setdefault("PREFECT_HOME", str(tmp_path / "prefect_home"))
     return env
-
-
-def _check_cache() -> None:
-    """The predicate-embedding cache holds only complete arrays (its temporaries are never read)."""
-    from relags.graph.vocab import cache_dir
-
-    for p in cache_dir().glob("*.npy"):
-        if ".tmp" not in p.name:  # a killed writer's temporary (older naming: <name>.<pid>.tmp.npy)
-            assert np.load(p, allow_pickle=False).dtype == np.float32, p
 
 
 def test_kill_dash_nine_in_process_at_random_points_then_resume(reference, tiny_root, tmp_path):
@@ -313,7 +301,6 @@ def test_kill_dash_nine_in_process_at_random_points_then_resume(reference, tiny_
     assert not any(d.exists() for d in decoys), "the rerun left the planted temporaries"
     assert _temp_files(out) == [], _temp_files(out)
     compare_with_reference(out, "final", reference)
-    _check_cache()
 
 
 def test_a_second_run_on_the_same_output_folder_is_refused_while_one_holds_it(tiny_root, tmp_path):
@@ -383,4 +370,3 @@ def test_kill_dash_nine_the_dask_benchmark_process_group_at_random_points_then_r
     check_consistent(out)
     assert _temp_files(out) == [], _temp_files(out)
     compare_with_reference(out, "final", reference)
-    _check_cache()

@@ -69,3 +69,53 @@ def test_a_second_process_run_on_the_same_folder_is_refused_with_one_line_and_ex
         holder.stdin.close()
         holder.wait(30)
     assert _process(scene, out) == 0  # the kernel released the lock with its holder
+
+
+def test_process_prunes_with_the_render_near_given_by_set(tiny_root, tmp_path):
+    """``relags process --set render.near=…`` reaches the prune stage's rasteriser (it did not)."""
+    import numpy as np
+
+    from relags.datasets import synthetic
+    from relags.render import max_contribution
+
+    from relags.io import read_cameras, read_gaussians
+
+    inputs = synthetic.load_inputs(synthetic.list_scenes(tiny_root)[0])
+    scene, cams = read_gaussians(inputs.ply), read_cameras(inputs.cameras)
+    depth = np.min([scene.means @ c.R[2] + c.t[2] for c in cams], axis=0)
+    near = round(float(np.quantile(depth, 0.2)), 3)  # culls a fifth of the centres in every view
+    out = tmp_path / "scene_000"
+    from flows.cli import main
+
+    argv = ["process", str(tiny_root / "scene_000"), "--dataset", "synthetic", "--out", str(out), "--no-evaluate"]
+    assert main(argv + ["--set", f"render.near={near}", *(x for o in OVERRIDES for x in ("--set", o))]) == 0
+    got = A.read_artifact(out, "gaussians")["max_weight"].to_numpy()
+    np.testing.assert_array_equal(got, max_contribution(scene, cams, near=near))
+    assert (got[depth <= near] == 0).all() and (max_contribution(scene, cams)[depth <= near] > 0).any()
+
+
+@pytest.mark.parametrize("damage", ["count", "property"])
+def test_a_ply_whose_body_differs_from_its_header_gets_exit_2_one_line_and_no_output(tiny_root, tmp_path, capsys, damage):
+    import shutil
+
+    scene = tmp_path / "scene_000"
+    shutil.copytree(tiny_root / "scene_000", scene)
+    from relags.datasets import synthetic
+
+    ply = synthetic.load_inputs(synthetic.list_scenes(tiny_root)[0]).ply
+    ply = scene / ply.relative_to(tiny_root / "scene_000")
+    data = ply.read_bytes()
+    head, body = data.split(b"end_header\n", 1)
+    lines = head.split(b"\n")
+    if damage == "count":
+        lines = [b"element vertex %d" % (int(ln.split()[2]) - 3) if ln.startswith(b"element vertex") else ln for ln in lines]
+    else:
+        lines.remove(next(ln for ln in lines if ln.startswith(b"property float f_dc_1")))
+    ply.write_bytes(b"\n".join(lines) + b"end_header\n" + body)
+    out = tmp_path / "out" / "scene_000"
+    capsys.readouterr()
+    assert _process(scene, out) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and str(ply) in err and "header declares" in err and "body holds" in err, err
+    assert not any(out.glob("*.parquet")) and not (out / "manifest.json").exists() or \
+        A.read_manifest(out)["status"] != "complete"

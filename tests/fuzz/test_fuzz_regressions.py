@@ -58,6 +58,17 @@ def _f_rest_01() -> bytes:
     return gaussian_seeds()["3dgs_le"].replace(b"property float f_rest_1\n", b"property float f_rest_01\n")
 
 
+def _drop_header_line(data: bytes, line: bytes) -> bytes:
+    assert b"\n" + line + b"\n" in data
+    return data.replace(b"\n" + line + b"\n", b"\n", 1)
+
+
+def _vertex_count(data: bytes, new: int) -> bytes:
+    head, body = data.split(b"end_header\n", 1)
+    lines = [(b"element vertex %d" % new if ln.startswith(b"element vertex ") else ln) for ln in head.split(b"\n")]
+    return b"\n".join(lines) + b"end_header\n" + body
+
+
 def _float_colours_nan() -> bytes:
     from relags.io._ply import write_element
 
@@ -142,6 +153,24 @@ SSG = {"objects.json": OBJ, "inst.ply": point_seeds()["3rscan_le"]}
 
 # (id, reader, error class or None = loads, {file: bytes}, the file the case is about)
 CASES = [
+    # a header that lost a property line: read with a warning about trailing bytes, every value after
+    # the missing property shifted (garbage Gaussians)
+    ("ply-missing-property-line", _gauss, PlyError,
+     {"g.ply": _drop_header_line(gaussian_seeds()["3dgs_le"], b"property float f_rest_1")}, "g.ply"),
+    # a vertex count smaller than the body holds: silently truncated scene
+    ("ply-vertex-count-too-small", _gauss, PlyError, {"g.ply": _vertex_count(gaussian_seeds()["3dgs_le"], 5)}, "g.ply"),
+    ("ply-big-endian-count-too-small", _gauss, PlyError, {"g.ply": _vertex_count(gaussian_seeds()["3dgs_be"], 2)}, "g.ply"),
+    # the same with faces after the vertices (the faces' lists are walked to measure the body)
+    ("ply-points-missing-property-before-faces", _points, PlyError,
+     {"p.ply": _drop_header_line(point_seeds()["scannet_le"], b"property uchar alpha")}, "p.ply"),
+    ("ply-points-count-too-small-before-faces", _points, PlyError,
+     {"p.ply": _vertex_count(point_seeds()["3rscan_le"], 7)}, "p.ply"),
+    # ASCII with more vertex lines than declared: the extra lines were ignored
+    ("ply-ascii-extra-lines", _gauss, PlyError, {"g.ply": _vertex_count(gaussian_seeds()["3dgs_ascii"], 5)}, "g.ply"),
+    ("ply-ascii-points-extra-lines-before-faces", _points, PlyError,
+     {"p.ply": _vertex_count(point_seeds()["scannet_ascii"], 6)}, "p.ply"),
+    # trailing white space after an ASCII body is fine
+    ("ply-ascii-trailing-blank-lines-load", _gauss, None, {"g.ply": gaussian_seeds()["2dgs_ascii"] + b"\n \n"}, "g.ply"),
     # ValueError (broadcast) from np.loadtxt skipping the blank line; a UserWarning for an all-blank block
     ("ply-ascii-blank-line", _gauss, PlyError, {"g.ply": _ascii_gaussians_with_blank_line()}, "g.ply"),
     # OverflowError from np.fromfile: an element without properties "fits" any count (found by the deep run)
@@ -281,3 +310,5 @@ def test_found_defect_is_fixed(tmp_path, case):
         assert not isinstance(out, Exception), out
     else:
         assert isinstance(out, err), repr(out)
+        if any(k in case[0] for k in ("count-too-small", "missing-property", "extra-lines")):
+            assert "header declares" in str(out) and "body holds" in str(out), str(out)

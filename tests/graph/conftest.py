@@ -14,7 +14,6 @@ import torch
 
 torch.set_num_threads(1)  # 2 shared cores: two spinning OpenMP threads run ~10x slower than one
 
-os.environ.setdefault("RELAGS_CACHE", tempfile.mkdtemp(prefix="relags-cache-"))  # keep tests out of ~/.cache
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))

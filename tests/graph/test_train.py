@@ -107,20 +107,12 @@ def test_trained_network_beats_an_untrained_one_on_held_out_scans(fixture_scans,
     assert res.history[0]["loss_kind"] == "cosine" and res.history[6]["loss_kind"] == "infonce"
 
 
-def test_predicate_embeddings_are_cached_in_process_and_on_disk(tmp_path, monkeypatch, hash_encoder):
-    from relags.graph import vocab
-
-    monkeypatch.setenv("RELAGS_CACHE", str(tmp_path))
-    monkeypatch.setattr(vocab, "_MEMO", {})
+def test_predicate_embeddings_are_the_encoders_vectors_and_nothing_is_written(tmp_path, monkeypatch, hash_encoder):
+    monkeypatch.setenv("HOME", str(tmp_path))
     a = predicate_embeddings(hash_encoder)
-    b = predicate_embeddings(hash_encoder)
-    assert hash_encoder.calls == 1 and a is b and a.shape == (27, 16)
-    files = list(tmp_path.glob("predicates-hash16-*.npy"))
-    assert len(files) == 1
-    monkeypatch.setattr(vocab, "_MEMO", {})
-    c = predicate_embeddings(hash_encoder)
-    assert hash_encoder.calls == 1
-    np.testing.assert_array_equal(a, c)
+    np.testing.assert_array_equal(a, hash_encoder.encode(list(PREDICATES_3DSSG)))
+    assert a.shape == (27, 16) and a.dtype == np.float32
+    assert list(tmp_path.rglob("*")) == []  # no cache file: nothing outside the call decides the bits
 
 
 def test_vocabulary_matches_the_published_predicate_list(vocab_dir):
