@@ -1,9 +1,11 @@
 """The annotate flow: hierarchy and scene graph for many scenes without ground truth, plus exports.
 
 Each scene runs load → prune → hierarchy → lift → graph in a chain task (the same task as the
-benchmark) that ends with the export writing ``<scene out>/annotations/relationships.json`` (the
-predicted graph in the 3DSSG layout, with class and predicate scores) and ``levels.ply`` (the
-input Gaussians with ``level_1..L`` cluster labels), so the annotations feed other tools directly.
+benchmark) that ends with the export writing ``<scene out>/annotations/``: the predicted graph as
+3DSSG / 3RScan files (``relationships.json`` + ``relationships.txt``, ``objects.json``,
+``labels.instances.annotated.v2.ply``; scores and parts in ``relationships_scores.json``, see
+:mod:`relags.annotations`) and ``levels.ply`` (the input Gaussians with ``level_1..L`` cluster
+labels), so the annotations feed other tools directly.
 Scene folders come from a dataset adapter or are given one by one.
 """
 
@@ -47,3 +49,9 @@ def annotate_plan(
     for s in specs:
         s.config_obj()
     return BenchmarkPlan(run_id or new_run_id(), Path(out), "custom", Path("."), tuple(specs), {"default": tuple(overrides)}, tuple(failures))
+
+
+def annotation_folders(plan: BenchmarkPlan, failures: Sequence[Failure]) -> list[Path]:
+    """The ``annotations/`` folders a run wrote: those of the planned scenes that did not fail."""
+    failed = {(f.dataset, f.scene, f.variant) for f in failures}
+    return [s.out / "annotations" for s in plan.specs if (s.dataset, s.scene, s.variant) not in failed]

@@ -134,6 +134,16 @@ class QueryConfig:
 
 
 @dataclass(frozen=True)
+class AnnotateConfig:
+    """``relags annotate`` exports in the 3DSSG layout (docs/artifacts.md, "Annotations")."""
+
+    predicate_margin: float = F(0.05, "A pair's predicates: the best one plus any whose score is within this of the best (edge scores as stored: cosines for the GNN, frequencies for LLM lifting); 'none' and names outside relationships.txt are then dropped.")
+    max_predicates: int = F(3, "At most this many predicates per pair (bounded by graph.top_k, the predicates stored per edge).")
+    labels: str = F("", "Open-vocabulary labels file (one label a line) ranked together with the 160 3DSSG classes; a cluster whose best match is one of these is named by it (global_id 0). Empty = the 160 classes only.")
+    class_top_k: int = F(3, "Class candidates with their cosines kept per cluster in relationships_scores.json.")
+
+
+@dataclass(frozen=True)
 class RunConfig:
     """Everything a scene run needs. ``relags --set stage.field=value`` overrides one field."""
 
@@ -145,6 +155,7 @@ class RunConfig:
     graph: GraphConfig = field(default_factory=GraphConfig)
     llm: LLMConfig = field(default_factory=LLMConfig)
     query: QueryConfig = field(default_factory=QueryConfig)
+    annotate: AnnotateConfig = field(default_factory=AnnotateConfig)
 
 
 def to_dict(cfg: Any) -> dict[str, Any]:

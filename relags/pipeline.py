@@ -720,36 +720,39 @@ def process_scene(
     return SceneResult(records, dict(ctx.frames), ctx.outputs(), dict(_manifest(ctx)))
 
 
-def export_annotations(ctx: StageContext, folder: str | Path | None = None, top_k: int = 3) -> dict[str, str]:
-    """Write a scene's annotations for other tools: the graph as 3DSSG JSON and a labelled PLY.
+def export_annotations(ctx: StageContext, folder: str | Path | None = None) -> dict[str, str]:
+    """Write a scene's annotations for other tools: 3DSSG / 3RScan files and a level-labelled PLY.
 
-    ``relationships.json``: the predicted graph in the 3DSSG layout (objects with their best class
-    among the 160 3DSSG class names by cosine with the cluster features, relationships with their
-    best predicate; scores beside them, see :func:`relags.artifacts.scene_graph_json`).
-    ``levels.ply``: the input Gaussians with int32 properties ``level_1..L`` (cluster ids, −1 =
-    pruned) appended.
+    ``relationships.json`` (+ ``relationships.txt``, ``relationships_scores.json``), ``objects.json``
+    and ``labels.instances.annotated.v2.ply`` in the real releases' layouts (:mod:`relags.annotations`;
+    labels: the best of the 160 3DSSG classes and ``annotate.labels`` by cosine with the cluster
+    features). ``levels.ply``: the input Gaussians with int32 properties ``level_1..L`` (cluster
+    ids, −1 = pruned) appended.
 
     Args:
         ctx: a context whose graph stage has run (in this process or into ``ctx.out``).
         folder: destination (default ``ctx.out / "annotations"``).
-        top_k: classes kept per cluster.
 
     Returns:
-        ``{"relationships": path, "levels": path}``.
+        export name -> path (the :data:`relags.annotations.FILES` keys and ``levels``).
     """
     from dataclasses import replace
 
+    from relags import annotations as AN
     from relags.datasets.vocab import classes160
     from relags.io import write_gaussians
 
+    cfg = ctx.cfg.annotate
     folder = Path(folder) if folder is not None else Path(ctx.out) / "annotations"
     clusters, edges, g = ctx.frame("clusters"), ctx.frame("edges"), ctx.frame("gaussians")
-    names = list(classes160())
-    emb = _encoder(ctx, "text").encode(names)
-    cn, cs = A.top_classes(np.stack(clusters["feature"].to_list()), emb, names, top_k)
-    rel = A.write_json_atomic(folder / "relationships.json", A.scene_graph_json(ctx.scene_name, clusters, edges, cn, cs))
+    vocab = AN.label_vocabulary(classes160(), AN.read_labels(cfg.labels) if cfg.labels else ())
+    emb = _encoder(ctx, "text").encode(list(vocab))
+    naming = AN.name_clusters(np.stack(clusters["feature"].to_list()), emb, vocab, len(classes160()), cfg.class_top_k)
     scene = ctx.scene()
+    top = np.full(len(scene.means), -1, np.int64)  # per input Gaussian, in PLY order
+    top[g["gaussian_id"].to_numpy(np.int64)] = g[f"level_{int(clusters['level'].max())}"].to_numpy(np.int64)
+    paths = AN.write_annotations(folder, AN.scene_annotations(ctx.scene_name, clusters, edges, scene.means, top, naming, cfg))
     levels = {c: g[c].to_numpy(np.int32) for c in g.columns if c.startswith("level_")}
     ply = folder / "levels.ply"
     write_gaussians(replace(scene, extra={**dict(scene.extra), **levels}), ply)
-    return {"relationships": str(rel), "levels": str(ply)}
+    return {**paths, "levels": str(ply)}

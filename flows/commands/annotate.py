@@ -9,6 +9,9 @@ import typer
 
 from flows.commands._common import ADDRESS_HELP, CONFIG_HELP, INPROC_HELP, SET_HELP, SLURM_HELP, WORKERS_HELP, check_workers, split_list
 
+SHOWN = 10
+"""Scene folders named in the status lines; more are counted."""
+
 
 def register(app: typer.Typer) -> None:
     @app.command("annotate")
@@ -28,8 +31,8 @@ def register(app: typer.Typer) -> None:
         run_id: Optional[str] = typer.Option(None, "--run-id", help="Run folder name under OUT/runs."),
         progress: bool = typer.Option(True, "--progress/--no-progress", help="Show the progress bar."),
     ) -> None:
-        """Write per scene annotations/relationships.json (3DSSG layout) and annotations/levels.ply."""
-        from flows.annotate import annotate_plan
+        """Write per scene annotations/: 3DSSG relationships.json (+ relationships.txt, scores), objects.json, labels.instances.annotated.v2.ply, levels.ply."""
+        from flows.annotate import annotate_plan, annotation_folders
         from flows.benchmark import run_plan, summary_line
 
         check_workers(workers, address, slurm)
@@ -43,7 +46,11 @@ def register(app: typer.Typer) -> None:
             plan, workers=workers, address=address, slurm=slurm, in_process=in_process, force=force,
             show_progress=progress, echo=typer.echo, export=True,
         )
-        typer.echo(f"annotations: {out}/<dataset>/<scene>/annotations/")
+        folders = annotation_folders(plan, summary.failures)
+        for folder in folders[:SHOWN]:
+            typer.echo(f"annotations: {folder}")
+        if len(folders) > SHOWN:
+            typer.echo(f"annotations: {len(folders) - SHOWN} more scenes under {out}")
         typer.echo(summary_line(summary))
         if summary.n_failed:
             typer.echo(f"relags: {summary.n_failed} of {summary.n_specs + len(plan.failures)} scenes failed", err=True)

@@ -305,3 +305,32 @@ def write_element(
     with atomic_write(path) as f:
         f.write(header)
         f.write(body.data.cast("B"))  # no second copy of the data
+
+
+def write_element_ascii(f, data: np.ndarray, name: str = "vertex", comments: Sequence[str] = (), trailer: Sequence[str] = ()) -> None:
+    """Write a structured array as an ASCII PLY with one element to an open binary file.
+
+    Floats are written with 9 significant digits (a float32 reads back bit for bit), integers as
+    integers.
+
+    Args:
+        f: a file opened for binary writing (e.g. from :func:`relags.io._atomic.atomic_write`).
+        data: (count,) structured array of scalar fields.
+        name: element name.
+        comments: header comment lines.
+        trailer: header lines after the element's properties, e.g. an empty face element
+            (``"element face 0"``, ``"property list uchar uint vertex_indices"``).
+    """
+    fields = data.dtype.names or ()
+    lines = ["ply", "format ascii 1.0", *(f"comment {c}" for c in comments), f"element {name} {data.shape[0]}"]
+    fmt = []
+    for n in fields:
+        code = data.dtype[n].str[1:]
+        if code not in _NUMPY_TO_PLY:
+            raise ValueError(f"property {n!r} has dtype {data.dtype[n]} which PLY cannot store")
+        lines.append(f"property {_NUMPY_TO_PLY[code]} {n}")
+        fmt.append("%.9g" if code[0] == "f" else "%d")
+    f.write(("\n".join([*lines, *trailer, "end_header"]) + "\n").encode("ascii"))
+    step = 1 << 16  # rows formatted per call: bounded temporaries
+    for i in range(0, data.shape[0], step):
+        np.savetxt(f, data[i : i + step], fmt=fmt, delimiter=" ")
