@@ -310,8 +310,8 @@ def write_element(
 def write_element_ascii(f, data: np.ndarray, name: str = "vertex", comments: Sequence[str] = (), trailer: Sequence[str] = ()) -> None:
     """Write a structured array as an ASCII PLY with one element to an open binary file.
 
-    Floats are written with 9 significant digits (a float32 reads back bit for bit), integers as
-    integers.
+    Floats are written with 9 (float) or 17 (double) significant digits, so they read back bit for
+    bit; integers as integers.
 
     Args:
         f: a file opened for binary writing (e.g. from :func:`relags.io._atomic.atomic_write`).
@@ -329,8 +329,10 @@ def write_element_ascii(f, data: np.ndarray, name: str = "vertex", comments: Seq
         if code not in _NUMPY_TO_PLY:
             raise ValueError(f"property {n!r} has dtype {data.dtype[n]} which PLY cannot store")
         lines.append(f"property {_NUMPY_TO_PLY[code]} {n}")
-        fmt.append("%.9g" if code[0] == "f" else "%d")
+        fmt.append({"f4": "%.9g", "f8": "%.17g"}.get(code, "%d"))
     f.write(("\n".join([*lines, *trailer, "end_header"]) + "\n").encode("ascii"))
-    step = 1 << 16  # rows formatted per call: bounded temporaries
+    line = " ".join(fmt) + "\n"
+    step = 1 << 16  # rows per chunk: bounded temporaries
     for i in range(0, data.shape[0], step):
-        np.savetxt(f, data[i : i + step], fmt=fmt, delimiter=" ")
+        cols = [data[n][i : i + step].tolist() for n in fields]  # Python scalars format ~30x faster than numpy's
+        f.write("".join(line % row for row in zip(*cols)).encode("ascii"))

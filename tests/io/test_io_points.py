@@ -49,3 +49,32 @@ def test_labelled_mesh_vertices_are_read_in_binary_and_ascii(tmp_path):
         np.testing.assert_array_equal(got.colors[:, 1], v["green"])
         assert got.props["objectId"].tolist() == [1] * 4 + [2] * 4 + [3] * 4
         assert sorted(got.props) == ["NYU40", "RIO27", "globalId", "objectId"]
+
+
+def test_ascii_writer_reads_back_bit_for_bit_with_plyfile_and_our_reader(tmp_path):
+    from relags.io._atomic import atomic_write
+    from relags.io._ply import read_element, write_element_ascii
+
+    rng = np.random.default_rng(5)
+    dt = np.dtype([("x", "<f4"), ("d", "<f8"), ("c", "i1"), ("u", "u1"), ("s", "<i2"), ("us", "<u2"), ("i", "<i4"), ("ui", "<u4")])
+    a = np.zeros(70_000, dt)  # more rows than one formatting chunk
+    a["x"] = rng.normal(size=len(a)).astype(np.float32) * np.float32(1e3)
+    a["x"][:3] = [np.finfo(np.float32).max, np.finfo(np.float32).tiny, -0.0]
+    a["d"] = rng.normal(size=len(a))
+    for n in ("c", "u", "s", "us", "i", "ui"):
+        info = np.iinfo(a.dtype[n])
+        a[n] = rng.integers(info.min, info.max, len(a), endpoint=True, dtype=np.int64)
+        a[n][:2] = [info.min, info.max]
+    p = tmp_path / "a.ply"
+    with atomic_write(p) as f:
+        write_element_ascii(f, a, "vertex", ("a comment",), ("element face 0", "property list uchar uint vertex_indices"))
+    ref = PlyData.read(str(p))
+    assert ref.text and len(ref["face"].data) == 0
+    for n in dt.names:
+        np.testing.assert_array_equal(ref["vertex"][n], a[n])
+    ours, hdr = read_element(p)
+    assert hdr.format == "ascii" and hdr.comments == ("a comment",)
+    np.testing.assert_array_equal(ours["x"].view(np.uint32), a["x"].view(np.uint32))
+    np.testing.assert_array_equal(ours["d"].view(np.uint64), a["d"].view(np.uint64))
+    for n in ("c", "u", "s", "us", "i", "ui"):
+        np.testing.assert_array_equal(ours[n], a[n])
