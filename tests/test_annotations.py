@@ -14,7 +14,7 @@ from relags import annotations as AN
 from relags.config import AnnotateConfig
 from relags.datasets import vocab
 from relags.datasets.threedssg import read_relationships
-from relags.errors import ConfigError, DatasetError
+from relags.errors import ConfigError, DatasetError, InputError
 from relags.graph.vocab import PREDICATES_3DSSG
 from relags.io import read_points_ply
 from relags.io._ply import read_header
@@ -161,3 +161,13 @@ def test_bad_rule_settings_are_refused_with_the_field_names(planted):
     _, _, clusters, edges, naming, means = planted
     with pytest.raises(ConfigError, match="annotate.max_predicates"):
         AN.scene_annotations("s", clusters, edges, means, TOP_LABELS, naming, AnnotateConfig(max_predicates=0))
+
+
+def test_an_open_vocabulary_labels_file_is_read_and_a_missing_one_named(tmp_path):
+    p = tmp_path / "labels.txt"
+    p.write_text("table leg\r\n\r\nlamp shade\n")
+    assert AN.read_labels(p) == ("table leg", "lamp shade")
+    assert AN.label_vocabulary(vocab.classes160(), AN.read_labels(p))[160:] == ("table leg", "lamp shade")
+    with pytest.raises(InputError) as e:
+        AN.read_labels(tmp_path / "nope.txt")
+    assert str(tmp_path / "nope.txt") in str(e.value) and "\n" not in str(e.value)
