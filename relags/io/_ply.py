@@ -427,3 +427,34 @@ def write_element(
     with atomic_write(path) as f:
         f.write(header)
         f.write(body.data.cast("B"))  # no second copy of the data
+
+
+def write_element_ascii(f, data: np.ndarray, name: str = "vertex", comments: Sequence[str] = (), trailer: Sequence[str] = ()) -> None:
+    """Write a structured array as an ASCII PLY with one element to an open binary file.
+
+    Floats are written with 9 (float) or 17 (double) significant digits, so they read back bit for
+    bit; integers as integers.
+
+    Args:
+        f: a file opened for binary writing (e.g. from :func:`relags.io._atomic.atomic_write`).
+        data: (count,) structured array of scalar fields.
+        name: element name.
+        comments: header comment lines.
+        trailer: header lines after the element's properties, e.g. an empty face element
+            (``"element face 0"``, ``"property list uchar uint vertex_indices"``).
+    """
+    fields = data.dtype.names or ()
+    lines = ["ply", "format ascii 1.0", *(f"comment {c}" for c in comments), f"element {name} {data.shape[0]}"]
+    fmt = []
+    for n in fields:
+        code = data.dtype[n].str[1:]
+        if code not in _NUMPY_TO_PLY:
+            raise ValueError(f"property {n!r} has dtype {data.dtype[n]} which PLY cannot store")
+        lines.append(f"property {_NUMPY_TO_PLY[code]} {n}")
+        fmt.append({"f4": "%.9g", "f8": "%.17g"}.get(code, "%d"))
+    f.write(("\n".join([*lines, *trailer, "end_header"]) + "\n").encode("ascii"))
+    line = " ".join(fmt) + "\n"
+    step = 1 << 16  # rows per chunk: bounded temporaries
+    for i in range(0, data.shape[0], step):
+        cols = [data[n][i : i + step].tolist() for n in fields]  # Python scalars format ~30x faster than numpy's
+        f.write("".join(line % row for row in zip(*cols)).encode("ascii"))
