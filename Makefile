@@ -20,6 +20,8 @@ $(STAMP): requirements.txt pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/pip install -q torch==2.13.0
 	$(BIN)/pip install -q -r requirements.txt
+	# OpenCLIP's tokenizer and configs only: its deps torchvision/timm have no wheel for this CPU torch
+	$(BIN)/pip install -q --no-deps open-clip-torch==3.3.0
 	$(BIN)/python -c "import pycut_pursuit, grid_graph" 2>/dev/null || \
 	  $(BIN)/pip install -q --no-build-isolation --no-binary pycut-pursuit,pygrid-graph --no-deps \
 	    pycut-pursuit==0.1.3 pygrid-graph==0.0.3

@@ -8,7 +8,7 @@ import numpy as np
 
 from relags.config import RunConfig
 from relags.errors import InputError
-from relags.query import CANONICAL_NEGATIVES, QueryResult, tree_search, triplet_search
+from relags.query import QueryResult, negatives_for, tree_search, triplet_search
 
 
 def parse_triplet(text: str) -> tuple[str, str, str]:
@@ -28,7 +28,7 @@ def query_artifacts(art, cfg: RunConfig, text: str | None = None, triplet: str |
     from relags.encoders import get_encoder
 
     enc = get_encoder(cfg.encoder.text)
-    neg = enc.encode(list(CANONICAL_NEGATIVES)) if cfg.query.relevancy == "lerf" else None
+    neg = negatives_for(cfg.query.relevancy, enc)
     dim = art.features[-1].shape[1] if art.features[-1].size else enc.dim
     if dim != enc.dim:
         raise InputError(art.folder, f"cluster features have dimension {dim}, encoder {enc.name!r} gives {enc.dim}")

@@ -86,8 +86,17 @@ class LiftConfig:
 class EncoderConfig:
     """Text encoders for queries, class names and predicates."""
 
-    text: str = F("minilm", "Text encoder: 'minilm' (offline default, shipped in a package) or a local model path.")
-    predicate: str = F("minilm", "Predicate encoder: 'minilm' or a local jina-embeddings-v3 path.")
+    text: str = F(
+        "minilm",
+        "Text encoder, the language features' own: 'minilm' (offline default, shipped in a package), "
+        "'open_clip:ARCH:/path/open_clip_pytorch_model.bin' (LangSplat: ViT-B-16) or a local "
+        "sentence-transformers folder.",
+    )
+    predicate: str = F(
+        "minilm",
+        "Predicate encoder, the graph model's own: 'minilm', 'jina:/path/jina-embeddings-v3[:TASK[:DIM]]' "
+        "(paper: text-matching, 512) or any text-encoder spec.",
+    )
 
 
 @dataclass(frozen=True)
@@ -120,7 +129,11 @@ class LLMConfig:
 class QueryConfig:
     """Multi-hierarchy tree search and triplet queries (paper §3.4, ALGORITHMS.md §6)."""
 
-    relevancy: str = F("cosine", "'cosine' or 'lerf' (canonical-negative relevancy for CLIP-like encoders).")
+    relevancy: str = F(
+        "auto",
+        "'auto' (LERF's canonical-negative relevancy for CLIP-like encoders, open_clip:..., else cosine), "
+        "'cosine' or 'lerf'.",
+    )
     top_roots: int = F(10, "Root candidates taken at the top level.")
     min_root_size: int = F(50, "Roots of <= this many Gaussians are dropped.")
     keep_roots: int = F(5, "Best roots kept after the size filter.")

@@ -294,6 +294,11 @@ def _run_load(ctx: StageContext) -> dict[str, pd.DataFrame]:
         if len(views) != len(cams):
             raise InputError(ctx.inputs.language, f"expected language features for {len(cams)} views, found {len(views)}")
         _check_some_masks(ctx.inputs.language, views)
+        from relags._encoder_fit import check_encoders_fit, feature_dim
+
+        dim = feature_dim(views)
+        if dim is not None:  # the query/class-name encoder (and GNN) must fit the features: fail before prune
+            check_encoders_fit(dim, ctx.cfg, ctx.inputs.language)
     log.info("%s: %d Gaussians, %d views", ctx.scene_name, scene.n, len(cams))
     return {}
 

@@ -72,19 +72,43 @@ def level_scores(
     Args:
         features: L arrays (M_l, D) of cluster features (level 1 first).
         text: (D,) query embedding.
-        relevancy: ``"cosine"`` or ``"lerf"`` (needs ``negatives`` (K, D), the embeddings of
-            :data:`CANONICAL_NEGATIVES`).
+        relevancy: ``"cosine"``, ``"lerf"`` (needs ``negatives`` (K, D), the embeddings of
+            :data:`CANONICAL_NEGATIVES`) or ``"auto"``: LERF when ``negatives`` are given (the
+            caller computes them for CLIP-like encoders, :func:`negatives_for`), else cosine.
 
     Returns:
         L arrays (M_l,) float64.
     """
+    if relevancy == "auto":
+        relevancy = "cosine" if negatives is None else "lerf"
     if relevancy == "cosine":
         return [cosine(f, text) for f in features]
     if relevancy == "lerf":
         if negatives is None or len(negatives) == 0:
             raise ValueError("relevancy 'lerf' needs the canonical negative embeddings")
         return [lerf_relevancy(f, text, negatives) for f in features]
-    raise ValueError(f"relevancy must be 'cosine' or 'lerf', got {relevancy!r}")
+    raise ValueError(f"relevancy must be 'cosine', 'lerf' or 'auto', got {relevancy!r}")
+
+
+def uses_lerf(relevancy: str, encoder_name: str) -> bool:
+    """Whether queries with ``relevancy`` and the text encoder ``encoder_name`` (a spec) use LERF's
+    canonical negatives: ``"lerf"`` always, ``"auto"`` for CLIP-like encoders (OpenCLIP)."""
+    from relags.encoders import is_clip_like
+
+    return relevancy == "lerf" or (relevancy == "auto" and is_clip_like(encoder_name))
+
+
+def negatives_for(relevancy: str, encoder) -> np.ndarray | None:
+    """(K, D) embeddings of :data:`CANONICAL_NEGATIVES` by ``encoder`` when :func:`uses_lerf`, else None.
+
+    Args:
+        relevancy: ``cfg.query.relevancy``.
+        encoder: the text encoder (its ``clip_like`` attribute marks CLIP text towers).
+    """
+    clip = bool(getattr(encoder, "clip_like", False))
+    if relevancy == "lerf" or (relevancy == "auto" and clip):
+        return np.asarray(encoder.encode(list(CANONICAL_NEGATIVES)), np.float32)
+    return None
 
 
 def _check(features: Sequence[np.ndarray], hierarchy, *texts: np.ndarray) -> None:

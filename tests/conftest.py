@@ -13,6 +13,8 @@ SHARED = ROOT.parent / "shared"
 os.environ.setdefault("PREFECT_SERVER_ANALYTICS_ENABLED", "false")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("TRANSFORMERS_OFFLINE", "1")
+# remote code of local model folders (the Jina-shaped test folder) is copied here, not under ~
+os.environ.setdefault("HF_MODULES_CACHE", str(ROOT / ".cache" / "hf_modules"))
 
 
 @pytest.fixture(scope="session")

@@ -54,10 +54,11 @@ def _edges(outputs) -> pd.DataFrame:
 
 
 def _negatives(cfg: RunConfig):
-    if cfg.query.relevancy != "lerf":
+    from relags.query import CANONICAL_NEGATIVES, uses_lerf
+
+    if not uses_lerf(cfg.query.relevancy, cfg.encoder.text):
         return None
     from relags.eval._scene_data import encode
-    from relags.query import CANONICAL_NEGATIVES
 
     return encode(cfg.encoder.text, CANONICAL_NEGATIVES)
 

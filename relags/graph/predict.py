@@ -29,6 +29,18 @@ class ModelError(InputError):
     """A graph model that is missing, malformed, or does not fit the features it is given."""
 
 
+def same_encoder(recorded: str, given: str) -> bool:
+    """Whether encoder ``given`` is the ``recorded`` one: equal names, or ``recorded`` names a family
+    without a weights digest (``"jina-embeddings-v3:text-matching:512"``) and ``given`` is of it.
+
+    >>> same_encoder("jina-embeddings-v3:text-matching:512", "jina-embeddings-v3:text-matching:512@0a1b2c3d4e5f")
+    True
+    >>> same_encoder("jina-embeddings-v3:text-matching:512@0a1b2c3d4e5f", "jina-embeddings-v3:text-matching:512@ffffffffffff")
+    False
+    """
+    return recorded == given or ("@" not in recorded and given.split("@", 1)[0] == recorded)
+
+
 class GraphModel:
     """An ONNX relation model with its metadata.
 
@@ -90,7 +102,7 @@ class GraphModel:
         predicate encoder ``encoder_name`` (and the node-feature encoder, when given)."""
         if int(node_dim) != self.node_dim:
             raise ModelError(self.path, f"model expects {self.node_dim}-d node features but got {node_dim}-d; {TRAIN_HINT}")
-        if encoder_name is not None and encoder_name != self.encoder:
+        if encoder_name is not None and not same_encoder(self.encoder, encoder_name):
             raise ModelError(self.path, f"model was trained for predicate encoder {self.encoder!r}, not {encoder_name!r}; {TRAIN_HINT}")
         if node_encoder_name is not None and node_encoder_name != self.node_encoder:
             raise ModelError(self.path, f"model was trained on {self.node_encoder!r} node features, not {node_encoder_name!r}; {TRAIN_HINT}")
