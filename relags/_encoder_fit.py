@@ -14,7 +14,9 @@ from pathlib import Path
 
 from relags.errors import InputError
 
-FEATURES_HINT = "set encoder.text to the features' encoder (LangSplat: open_clip:ViT-B-16:/path/open_clip_pytorch_model.bin)"
+FEATURES_HINT = (
+    "set encoder.text to the features' encoder (LangSplat: open_clip:ViT-B-16:/path/open_clip_pytorch_model.bin)"
+)
 
 
 def feature_dim(views) -> int | None:
@@ -50,9 +52,8 @@ def check_encoders_fit(dim: int, cfg, where: Path | None) -> None:
 
     text_dim = encoder_dim(cfg.encoder.text)
     if text_dim != dim:
-        raise InputError(
-            where, f"language features are {dim}-d but encoder.text {cfg.encoder.text!r} gives {text_dim}-d: {FEATURES_HINT}"
-        )
+        what = f"language features are {dim}-d but encoder.text {cfg.encoder.text!r} gives {text_dim}-d"
+        raise InputError(where, f"{what}: {FEATURES_HINT}")
     found = _model_meta(cfg.graph.model) if cfg.graph.source == "gnn" else None
     if found is None:
         return
@@ -63,4 +64,5 @@ def check_encoders_fit(dim: int, cfg, where: Path | None) -> None:
     pred_dim = encoder_dim(cfg.encoder.predicate)
     if rel_dim is not None and int(rel_dim) != pred_dim:
         enc = cfg.encoder.predicate
-        raise InputError(path, f"graph model gives {rel_dim}-d relation embeddings, encoder.predicate {enc!r} gives {pred_dim}-d")
+        msg = f"graph model gives {rel_dim}-d relation embeddings, encoder.predicate {enc!r} gives {pred_dim}-d"
+        raise InputError(path, msg)

@@ -79,7 +79,8 @@ def build_text_tower(cfg: dict, state: dict, path: Path, arch: str):
     used = {src for src, _ in mapping.values()}
     extra = sorted(k for k in state if k not in used and not k.startswith(IGNORED_PREFIXES))
     if missing or extra:
-        raise InputError(path, f"not an OpenCLIP {arch} checkpoint: missing keys {missing[:3]}, unexpected keys {extra[:3]}")
+        what = f"missing keys {missing[:3]}, unexpected keys {extra[:3]}"
+        raise InputError(path, f"not an OpenCLIP {arch} checkpoint: {what}")
     new = {}
     for hf_key, (src, rows) in mapping.items():
         t = state[src]

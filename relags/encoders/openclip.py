@@ -67,9 +67,10 @@ def arch_config(arch: str) -> dict:
     if not path.is_file():
         raise InputError(None, f"unknown OpenCLIP architecture {arch!r} (no {path.name} in open_clip's model_configs)")
     cfg = json.loads(path.read_text())
-    extra = set(cfg.get("text_cfg", {})) - _TEXT_CFG_KEYS
+    extra = set(cfg.get("text_cfg", {})) - _TEXT_CFG_KEYS | ({"custom_text"} if cfg.get("custom_text") else set())
     if extra or "text_cfg" not in cfg:
-        raise InputError(None, f"OpenCLIP architecture {arch!r} has a text tower this loader does not build ({sorted(extra)})")
+        why = f"OpenCLIP architecture {arch!r} has a text tower this loader does not build ({sorted(extra)})"
+        raise InputError(None, why)
     return cfg
 
 
@@ -148,7 +149,8 @@ def _read_state(path: Path, arch: str) -> dict:
         else:
             state = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # torch / safetensors raise many types: one line
-        raise InputError(path, f"cannot read an OpenCLIP {arch} checkpoint ({type(e).__name__}: {str(e)[:200]})") from None
+        why = f"{type(e).__name__}: {str(e)[:200]}"
+        raise InputError(path, f"cannot read an OpenCLIP {arch} checkpoint ({why})") from None
     if isinstance(state, dict) and isinstance(state.get("state_dict"), dict):
         state = state["state_dict"]
     if not isinstance(state, dict):

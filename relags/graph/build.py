@@ -150,6 +150,18 @@ def _boxes_frame(obbs_by_level: dict) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["level", "cluster_id", "obb_center", "obb_axes", "obb_half_extents"]).astype({"level": "int32", "cluster_id": "int32"})
 
 
+def _net_descriptors(boxes, e: np.ndarray, geom: np.ndarray, centre) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(node descriptors, edges, edge descriptors) the model takes: ours (``centre`` None), or the
+    reference's for an imported authors' model (centres relative to the mean of the labelled
+    Gaussians, Open3D's full extents as half extents; :func:`relags.graph.importer.reference_boxes`)."""
+    if centre is None:
+        return node_descriptor(boxes), e, geom
+    from relags.graph.importer import reference_boxes
+
+    rb = reference_boxes(boxes, centre)
+    return node_descriptor(rb), e, edge_descriptor(rb, e[0], e[1])
+
+
 def build_scene_graph(scene, hierarchy, lift, cfg, encoder, *, model=None, cameras=None, images=None, llm_cfg=None, llm_client=None) -> SceneGraph:
     """The inter-object and intra-object graphs of one scene.
 
@@ -188,11 +200,13 @@ def build_scene_graph(scene, hierarchy, lift, cfg, encoder, *, model=None, camer
             model = GraphModel.load(cfg.model or None)
         names = model.predicates or PREDICATES_3DSSG
         pred_emb = predicate_embeddings(encoder, names)
+        reference = (getattr(model, "meta", None) or {}).get("descriptors") == "reference"  # an imported authors' GNN
+        centre = means[labels[0] >= 0].mean(axis=0) if reference else None
         for li, e in ((top, inter_e), (intra, intra_e)):
             feats = np.asarray(lift.features[li], np.float32)
             model.check(feats.shape[1], encoder.name)
             geom = edge_descriptor(obbs[li + 1], e[0], e[1])
-            emb = model.predict(feats, node_descriptor(obbs[li + 1]), e, geom)
+            emb = model.predict(feats, *_net_descriptors(obbs[li + 1], e, geom, centre))
             preds, scores = topk_predicates(emb, pred_emb, names, cfg.top_k)
             frames.append(_edge_frame(li + 1, e, geom, emb, preds, scores, "gnn"))
     elif cfg.source == "llm":

@@ -57,6 +57,19 @@ def test_open_clip_tokenizer_ships_in_the_package_and_gives_clip_ids_offline():
     assert ids[0, 7:].eq(0).all()
 
 
+def test_open_clip_architectures_are_read_from_the_package_configs_without_a_model():
+    from relags.encoders import encoder_dim
+    from relags.encoders._clip_keys import hf_config
+    from relags.encoders.openclip import arch_config
+    from relags.errors import InputError
+
+    assert encoder_dim("open_clip:ViT-B-16:/x.bin") == 512 and encoder_dim("open_clip:ViT-L-14-336-quickgelu:/x.bin") == 768
+    assert hf_config(arch_config("ViT-B-16")).hidden_act == "gelu"  # laion2b ViT-B-16: exact GELU
+    assert hf_config(arch_config("ViT-L-14-336-quickgelu")).hidden_act == "quick_gelu"  # OpenAI's weights
+    with pytest.raises(InputError, match="text tower this loader does not build"):
+        arch_config("ViT-B-16-SigLIP")
+
+
 def test_open_clip_spec_gives_512_d_unit_float32_vectors_and_counts_as_clip_like(encoder, weights):
     from relags.encoders import encoder_dim, family, get_encoder, is_clip_like
 
