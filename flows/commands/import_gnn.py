@@ -12,7 +12,6 @@ def register(app: typer.Typer) -> None:
     def import_gnn(
         checkpoint: Path = typer.Argument(..., help="The authors' checkpoint, e.g. graph_transformer_512_80.pth."),
         out: Path = typer.Option(..., "--out", help="Output ONNX file; its model.json goes beside it (same stem)."),
-        heads: int = typer.Option(8, help="Attention heads (not stored in the weights; the released model uses 8)."),
         node_encoder: str = typer.Option(
             "open_clip:ViT-L-14-336-quickgelu", help="Encoder of the node features it was trained on (recorded)."
         ),
@@ -26,5 +25,5 @@ def register(app: typer.Typer) -> None:
         """
         from relags.graph.importer import import_checkpoint
 
-        meta = import_checkpoint(checkpoint, out, heads, node_encoder, predicate_encoder)
+        meta = import_checkpoint(checkpoint, out, node_encoder=node_encoder, predicate_encoder=predicate_encoder)
         typer.echo(f"wrote {out} and {meta}")

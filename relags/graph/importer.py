@@ -109,6 +109,9 @@ def import_checkpoint(
 ) -> Path:
     """Convert ``ckpt`` to ``out`` (.onnx) and ``out.with_suffix('.json')``; returns the json path.
 
+    ``heads`` is only recorded: with one block the attention does not reach the output
+    (:mod:`relags.graph.authors`), and the head count is not stored in the weights.
+
     Raises:
         InputError: unreadable checkpoint, missing/extra/misshapen keys, or an export that disagrees
             with the torch module by more than 1e-5.
