@@ -176,3 +176,33 @@ def test_the_pipeline_runs_the_imported_model_on_the_reference_descriptors(tmp_p
     np.testing.assert_allclose(np.stack(top.geometry.to_list()), edge_descriptor(boxes, src, dst), rtol=1e-6)  # stored: ours
     with pytest.raises(ModelError, match="predicate encoder 'jina-embeddings-v3:text-matching:512', not 'hash16'"):
         build_scene_graph(scene, hier, lift, GraphConfig(model=str(tmp_path / "m.onnx")), hash_encoder)
+
+
+def test_process_scene_runs_the_imported_model_with_a_jina_predicate_encoder(tmp_path):
+    """The whole pipeline with ``graph.model`` = an import and ``encoder.predicate`` = a Jina folder:
+    the load-time check passes, the graph stage writes 512-d GNN edges ranked in the Jina space."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "flows"))
+    from jina_folder import build_folder
+    from tiny_synth import tiny_dataset
+
+    from relags import artifacts as A
+    from relags import pipeline as P
+    from relags.config import load_config
+    from relags.datasets import synthetic
+
+    inp = synthetic.load_inputs(synthetic.list_scenes(tiny_dataset(tmp_path))[0])
+    write_checkpoint(tmp_path / "c.pth", random_state(d=384, seed=6))  # the tiny scene's features are 384-d
+    assert _cli("import-gnn", tmp_path / "c.pth", "--out", tmp_path / "authors.onnx")[0] == 0
+    jina = build_folder(tmp_path / "jina")
+    cfg = load_config(None, [f"graph.model={tmp_path / 'authors.onnx'}", f"encoder.predicate=jina:{jina}", "hierarchy.cp_threads=1"])
+    res = P.process_scene(inp, cfg, tmp_path / "out", evaluate=False)
+    assert [r.stage for r in res.records] == list(P.STAGE_NAMES[:-1])
+    edges = A.read_artifact(tmp_path / "out", "edges")
+    assert len(edges) > 0 and set(edges.source) == {"gnn"}
+    emb = np.stack(edges.embedding.to_list())
+    assert emb.shape[1] == 512
+    np.testing.assert_allclose(np.linalg.norm(emb, axis=1), 1.0, atol=1e-5)
+    assert all(len(p) == 3 and p[0] in {*json.loads((tmp_path / "authors.json").read_text())["predicates"]} for p in edges.predicates)
