@@ -23,8 +23,8 @@ TEST_CACHES = Path(tempfile.mkdtemp(prefix="relags-test-home-"))
 _FRESH = {
     "HOME": "home", "XDG_CACHE_HOME": "home/.cache", "XDG_CONFIG_HOME": "home/.config",
     "XDG_DATA_HOME": "home/.local/share", "RELAGS_CACHE": "relags", "PREFECT_HOME": "prefect",
-    "HF_HOME": "huggingface", "MPLCONFIGDIR": "matplotlib", "NUMBA_CACHE_DIR": "numba", "TORCH_HOME": "torch",
-    "TORCHINDUCTOR_CACHE_DIR": "torchinductor",
+    "HF_HOME": "huggingface", "HF_MODULES_CACHE": "huggingface/modules",  # remote code of local model folders
+    "MPLCONFIGDIR": "matplotlib", "NUMBA_CACHE_DIR": "numba", "TORCH_HOME": "torch", "TORCHINDUCTOR_CACHE_DIR": "torchinductor",
 }  # fmt: skip
 for _var, _sub in _FRESH.items():
     (TEST_CACHES / _sub).mkdir(parents=True, exist_ok=True)
@@ -33,8 +33,6 @@ for _var, _sub in _FRESH.items():
 os.environ.setdefault("PREFECT_SERVER_ANALYTICS_ENABLED", "false")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("TRANSFORMERS_OFFLINE", "1")
-# remote code of local model folders (the Jina-shaped test folder) is copied here, not under ~
-os.environ.setdefault("HF_MODULES_CACHE", str(ROOT / ".cache" / "hf_modules"))
 
 
 @pytest.fixture(scope="session")
