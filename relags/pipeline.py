@@ -157,8 +157,9 @@ class StageContext:
 
         if self.inputs.language is None:
             raise InputError(self.inputs.ply, "scene has no language_features folder")
-        names = [c.name for c in self.cameras()]
-        return self.get("views", lambda: read_language_features(self.inputs.language, names))
+        cams = self.cameras()
+        names, sizes = [c.name for c in cams], [(int(c.height), int(c.width)) for c in cams]
+        return self.get("views", lambda: read_language_features(self.inputs.language, names, sizes))
 
     def prune(self):
         return self.get("prune", lambda: prune_from_frame(self.frame("gaussians")))
@@ -293,6 +294,7 @@ def _run_load(ctx: StageContext) -> dict[str, pd.DataFrame]:
         views = ctx.views()
         if len(views) != len(cams):
             raise InputError(ctx.inputs.language, f"expected language features for {len(cams)} views, found {len(views)}")
+        views.check()  # shapes, 3-d features, sizes vs the cameras: from the headers, before any view is rendered
         _check_some_masks(ctx.inputs.language, views)
     log.info("%s: %d Gaussians, %d views", ctx.scene_name, scene.n, len(cams))
     return {}

@@ -95,7 +95,8 @@ def register(app: typer.Typer) -> None:
         ply, cams_path, lang = scene_paths(scene_dir)
         scene = read_gaussians(ply)
         cams = read_cameras(cams_path)
-        views = read_language_features(lang, [c.name for c in cams])
+        views = read_language_features(lang, [c.name for c in cams], [(c.height, c.width) for c in cams])
+        views.check()
         t = {}
         t0 = time.perf_counter()
         pr = prune_gaussians(scene, cams, cfg.prune, device=cfg.render.device)

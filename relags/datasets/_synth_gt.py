@@ -50,7 +50,7 @@ def _ply_color(i: int) -> str:
 
 
 def write_3dssg(gt: Path, scan: str, classes: list[str], rels: list[tuple[int, int, str]], means, colors, inst) -> None:
-    """``gt/3dssg/{objects.json, relationships.json, labels.instances.annotated.v2.ply}``.
+    """``gt/3dssg/{objects.json, relationships.json, relationships.txt, labels.instances.annotated.v2.ply}``.
 
     Args:
         gt: the scene's gt folder.
@@ -67,6 +67,7 @@ def write_3dssg(gt: Path, scan: str, classes: list[str], rels: list[tuple[int, i
     rel = [[s, o, pid[p], p] for s, o, p in rels]
     write_json(gt / "3dssg" / "relationships.json",
                {"scans": [{"scan": scan, "split": 0, "objects": {str(i + 1): c for i, c in enumerate(classes)}, "relationships": rel}]})  # fmt: skip
+    (gt / "3dssg" / "relationships.txt").write_text("\n".join(vocab.predicates()), encoding="utf-8")  # as 3DSSG ships it: no final newline
     oid = np.maximum(inst, 0).astype(np.uint16)
     gid = np.array([0] + [c160.index(c) + 1 for c in classes], np.uint16)[oid]
     nyu = np.array([0] + [nyu40_id(c) for c in classes], np.uint8)[oid]

@@ -18,7 +18,8 @@
       gt/floaters.npy                                  (N,) uint8 0 surface, 1 free-space low-opacity, 2 hidden
       gt/id_maps/<view>.npy                            (3, H, W) int16 rendered object / part / subpart ids (−1 none)
       gt/outliers.json                                 the outlier views: [{view, object, true, as}], share
-      gt/3dssg/objects.json, relationships.json        3DSSG layout (relationships [s, o, predicate id, name])
+      gt/3dssg/objects.json, relationships.json        3DSSG layout (relationships [s, o, predicate id, name]);
+      gt/3dssg/relationships.txt                       the 27 predicates the ids index (none first, no final newline)
       gt/3dssg/labels.instances.annotated.v2.ply       every Gaussian centre with objectId globalId NYU40 (0 floaters)
       gt/scannet/<scene>_vh_clean_2.labels.ply         every Gaussian centre with NYU40 ``label`` (0 floaters)
       gt/lerf/label/<scene>/<view>.json + <view>.png   labelme objects [{category, bbox, segmentation}]

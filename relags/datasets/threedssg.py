@@ -14,9 +14,10 @@ import numpy as np
 import pandas as pd
 
 from relags.datasets._layout import dataset_yaml, require_file, scene_paths, scene_refs
+from relags.datasets._ssg_files import FOLDERS, find_relationships, int_field, read_scan
 from relags.datasets.base import SceneInputs, SceneRef, safe_join
 from relags.errors import DatasetError, InputError
-from relags.io._json import as_int, brief, load_json
+from relags.io._json import brief, load_json
 
 NAME = "3dssg"
 
@@ -32,23 +33,24 @@ def list_scenes(root: str | Path, scenes: Sequence[str] | None = None) -> list[S
     return scene_refs(NAME, Path(root), list(alias.values()), req, lambda n: n)
 
 
-def _global_file(root: Path, name: str) -> Path:
-    for p in (root / name, root / "3DSSG" / name):
+def _global_file(root: Path, name: str) -> Path | None:
+    for sub in FOLDERS:
+        p = root / sub / name
         if p.is_file():
             return p
-    raise DatasetError(root / name, f"3DSSG {name} not found (also looked in 3DSSG/)")
+    return None
 
 
 def load_inputs(ref: SceneRef) -> SceneInputs:
-    """Paths of one scan; gt keys ``objects``, ``relationships``, ``instances``."""
+    """Paths of one scan; gt keys ``relationships`` (the subset's split file holding the scan, or a
+    ``relationships.json``), ``instances``, and ``objects`` when an ``objects.json`` is there."""
     root = Path(ref.root)
     folder = safe_join(root, ref.name)
     inst = require_file(folder / "labels.instances.annotated.v2.ply", "3RScan instance labels")
-    gt = {
-        "objects": _global_file(root, "objects.json"),
-        "relationships": _global_file(root, "relationships.json"),
-        "instances": inst,
-    }
+    gt = {"relationships": find_relationships(root, ref.name), "instances": inst}
+    objects = _global_file(root, "objects.json")
+    if objects is not None:
+        gt["objects"] = objects
     p = scene_paths(folder)
     return SceneInputs(ref, p["ply"], p["cameras"], p["language"], p["images"], gt)
 
@@ -75,61 +77,49 @@ def _load_json(path: Path):
     return load_json(path, DatasetError)
 
 
-def _scan_entry(path: Path, data, scan: str, key: str) -> dict:
+def _objects_json(path: Path, scan: str) -> dict[int, str]:
+    """id -> label of the full release's ``objects.json`` (ids are strings there)."""
+    data = _load_json(path)
     if not isinstance(data, dict) or not isinstance(data.get("scans"), list):
         raise DatasetError(path, "expected an object with a 'scans' list")
     scans = [s for s in data["scans"] if isinstance(s, dict)]
-    for s in scans:
-        if s.get("scan") == scan:
-            if not isinstance(s.get(key), list):
-                raise DatasetError(path, f"scan {scan}: expected a {key!r} list")
-            return s
-    if len(scans) == 1 and isinstance(scans[0].get(key), list):
-        return scans[0]
-    raise DatasetError(path, f"scan {scan} not found")
+    entry = next((s for s in scans if s.get("scan") == scan), scans[0] if len(scans) == 1 else None)
+    if entry is None:
+        raise DatasetError(path, f"scan {scan} not found")
+    if not isinstance(entry.get("objects"), list):
+        raise DatasetError(path, f"scan {scan}: expected an 'objects' list")
+    out = {}
+    for o in entry["objects"]:
+        oid = int_field(o.get("id")) if isinstance(o, dict) else None
+        lab = o.get("label") if isinstance(o, dict) else None
+        if oid is None or not isinstance(lab, str):
+            raise DatasetError(path, f"scan {scan}: object entry without an integer 'id' and a 'label' string: {brief(o)}")
+        out[oid] = lab
+    return out
 
 
-def _int_field(v) -> int | None:
-    """An object id or predicate id: a JSON integer (or an integer-valued string, as 3DSSG
-    writes ids) in the int64 range."""
-    if isinstance(v, str):
-        v = v.strip()
-        if not v.lstrip("-").isdigit() or len(v) > 19:
-            return None
-        v = int(v)
-    return as_int(v)
+def load_3dssg_gt(inputs: SceneInputs) -> ThreeDSSGGT:
+    """Read one scan's objects, relationships (all split entries merged) and instance-labelled vertices.
 
-
-def load_3dssg_gt(inputs: SceneInputs, n_predicates: int = 27) -> ThreeDSSGGT:
-    """Read one scan's objects, relationships and instance-labelled vertices."""
+    Object labels come from the relationship file's ``objects`` (the subset's class names), else
+    from ``gt["objects"]`` (``objects.json``); predicate ids are decoded with the
+    ``relationships.txt`` beside the relationship file (:mod:`relags.datasets._ssg_files`).
+    """
     from relags.datasets.vocab import classes160
     from relags.io import read_points_ply
 
     scan = inputs.ref.name
-    op, rp, ip = (Path(inputs.gt[k]) for k in ("objects", "relationships", "instances"))
-    objs = _scan_entry(op, _load_json(op), scan, "objects")["objects"]
-    rels = _scan_entry(rp, _load_json(rp), scan, "relationships")["relationships"]
+    rp, ip = Path(inputs.gt["relationships"]), Path(inputs.gt["instances"])
+    objs, triples = read_scan(rp, _load_json(rp), scan)
+    if objs is None:
+        if "objects" not in inputs.gt:
+            raise DatasetError(rp, f"scan {scan}: no 'objects' in the relationship file and no objects.json")
+        objs = _objects_json(Path(inputs.gt["objects"]), scan)
     index = {c.lower(): i for i, c in enumerate(classes160())}
-    rows = []
-    for o in objs:
-        oid = _int_field(o.get("id")) if isinstance(o, dict) else None
-        lab = o.get("label") if isinstance(o, dict) else None
-        if oid is None or not isinstance(lab, str):
-            msg = f"scan {scan}: object entry without an integer 'id' and a 'label' string: {brief(o)}"
-            raise DatasetError(op, msg)
-        rows.append((oid, lab, index.get(lab.strip().lower(), -1)))
+    rows = [(oid, lab, index.get(lab.strip().lower(), -1)) for oid, lab in objs.items()]
     objects = pd.DataFrame(rows, columns=["id", "label", "class_index"])
     objects = objects.astype({"id": np.int64, "class_index": np.int64})  # int64 also when there are no rows
-    rr = []
-    for r in rels:
-        s, d, p = (_int_field(r[k]) for k in range(3)) if isinstance(r, list) and len(r) >= 3 else (None,) * 3
-        if s is None or d is None or p is None:
-            msg = f"scan {scan}: relationship must be [subject, object, predicate_id, name], got {brief(r)}"
-            raise DatasetError(rp, msg)
-        if not 0 <= p < n_predicates:
-            raise DatasetError(rp, f"scan {scan}: predicate id {p} outside 0..{n_predicates - 1}")
-        rr.append((s, d, p))
-    relationships = pd.DataFrame(rr, columns=["src", "dst", "predicate"], dtype=np.int64)
+    relationships = pd.DataFrame(triples, columns=["src", "dst", "predicate"], dtype=np.int64)
     try:
         pc = read_points_ply(ip)
     except InputError as e:

@@ -267,7 +267,7 @@ def evaluate_scene(dataset: str, inputs: SceneInputs, outputs, cfg: RunConfig | 
     inputs = normalise_gt(inputs)
     gt = inputs.gt
     rows: list[dict] = []
-    if {"objects", "relationships", "instances"} <= set(gt):
+    if {"relationships", "instances"} <= set(gt):  # objects: from the relationship file or objects.json
         rows += eval_3dssg(inputs, outputs, cfg)
     if "labels_ply" in gt or "gaussian_labels" in gt:
         rows += eval_scannet(inputs, outputs, cfg)

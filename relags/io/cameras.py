@@ -9,7 +9,8 @@ Internally every camera is world-to-camera 4×4 in the OpenCV convention plus K
   principal point is elsewhere (3DGS ignores unknown keys) and the reader honours them.
 - nerfstudio ``transforms.json``: ``frames[*].transform_matrix`` camera-to-world in the OpenGL
   convention (y up, z backward): OpenCV = OpenGL with the camera's y and z axes flipped.
-  Intrinsics ``fl_x fl_y cx cy w h`` (or ``camera_angle_x``) globally or per frame.
+  Intrinsics ``fl_x fl_y cx cy w h`` (or ``camera_angle_x``) globally or per frame; the
+  Blender / NeRF-synthetic dialect has no ``w``/``h``: the size comes from the image file.
 """
 
 from __future__ import annotations
@@ -152,10 +153,31 @@ def _focal(size: float, angle: float) -> float:
     return 0.5 * size / t if t != 0 else math.nan
 
 
+_IMAGE_SUFFIXES = ("", ".png", ".jpg", ".jpeg", ".PNG", ".JPG", ".JPEG")
+
+
+def _image_size(path: Path, where: str, file_path: str) -> tuple[float, float]:
+    """(width, height) of a frame's image, read from its header; ``file_path`` is relative to the
+    JSON file and, in the Blender dataset, has no extension (``./train/r_0`` is ``train/r_0.png``)."""
+    from PIL import Image, UnidentifiedImageError
+
+    base = path.parent / file_path
+    img = next((base.with_name(base.name + e) for e in _IMAGE_SUFFIXES if base.with_name(base.name + e).is_file()), None)
+    if img is None:
+        raise CameraError(path, f"{where}: no 'w'/'h' and no image at {file_path!r} (.png/.jpg) to take the size from")
+    try:
+        with Image.open(img) as im:
+            return float(im.size[0]), float(im.size[1])
+    except (OSError, UnidentifiedImageError, ValueError) as e:
+        raise CameraError(img, f"cannot read the image size ({where} of {path.name} has no 'w'/'h'): {e}") from None
+
+
 def read_transforms_json(path: str | Path) -> list[Camera]:
     """Read a nerfstudio / instant-ngp ``transforms.json`` (frame order kept).
 
-    Camera names are the frames' ``file_path`` base names without the image extension.
+    Camera names are the frames' ``file_path`` base names without the image extension. Without
+    ``w``/``h`` (the Blender / NeRF-synthetic dialect: only ``camera_angle_x``), a frame's size is
+    its image's, read from the file header.
 
     Raises:
         CameraError: missing ``frames`` or fields, bad matrices, unsupported camera models.
@@ -185,6 +207,8 @@ def read_transforms_json(path: str | Path) -> list[Camera]:
         c2w[:rows] = _matrix(path, f"{where} transform_matrix", fr["transform_matrix"], (rows, 4))
         _rigid(path, where, c2w[:3, :3])
         w, h = _intrinsic(path, where, fr, data, "w"), _intrinsic(path, where, fr, data, "h")
+        if w is None and h is None:  # Blender / NeRF-synthetic: the size is the image's
+            w, h = _image_size(path, where, fr["file_path"])
         if w is None or h is None:
             raise CameraError(path, f"{where}: missing field {'w' if w is None else 'h'!r}")
         fx = _intrinsic(path, where, fr, data, "fl_x")

@@ -7,6 +7,7 @@ import pytest
 
 from relags.datasets import get_adapter
 from relags.datasets.base import SceneRef
+from relags.datasets.vocab import predicates
 from relags.errors import DatasetError
 from relags.io import PointCloud, write_points_ply
 
@@ -93,10 +94,11 @@ def ssg_tree(root, relationships=None):
     )
     labels = [{"id": "1", "label": "Chair"}, {"id": "2", "label": "table"}, {"id": "3", "label": "not a class"}]
     objs = {"scans": [{"scan": SCAN, "objects": labels}]}
-    rels = relationships or {"scans": [{"scan": SCAN, "relationships": [[1, 2, 14, "standing on"], [2, 1, 0, "none"]]}]}
+    rels = relationships or {"scans": [{"scan": SCAN, "relationships": [[1, 2, 15, "standing on"], [2, 1, 0, "none"]]}]}
     (root / "3DSSG").mkdir()
     (root / "3DSSG" / "objects.json").write_text(json.dumps(objs))
     (root / "relationships.json").write_text(json.dumps(rels))
+    (root / "relationships.txt").write_text("\n".join(predicates()))
 
 
 def test_3dssg_adapter_resolves_rio10_aliases_and_reads_objects_relations_and_instances(tmp_path):
@@ -112,7 +114,7 @@ def test_3dssg_adapter_resolves_rio10_aliases_and_reads_objects_relations_and_in
     cls = classes160()
     assert gt.objects["id"].tolist() == [1, 2, 3]
     assert cls[gt.objects["class_index"][0]] == "chair" and gt.objects["class_index"][2] == -1
-    assert gt.relationships.values.tolist() == [[1, 2, 14], [2, 1, 0]]
+    assert gt.relationships.values.tolist() == [[1, 2, 15], [2, 1, 0]]
     assert gt.object_ids.tolist() == [1, 1, 2, 0] and gt.points.shape == (4, 3)
 
 
@@ -120,7 +122,7 @@ def test_3dssg_adapter_names_malformed_relationships(tmp_path):
     a = get_adapter("3dssg")
     ssg_tree(tmp_path, {"scans": [{"scan": SCAN, "relationships": [[1, 2, 99, "??"]]}]})
     inp = a.load_inputs(SceneRef("3dssg", SCAN, tmp_path))
-    with pytest.raises(DatasetError, match=r"relationships\.json: scan .* predicate id 99 outside 0\.\.26"):
+    with pytest.raises(DatasetError, match=r"relationships\.json: scan .* predicate id 99 outside 0\.\.26 of relationships\.txt"):
         a.load_3dssg_gt(inp)
     (tmp_path / "relationships.json").write_text("{not json")
     with pytest.raises(DatasetError, match=r"relationships\.json: not valid JSON"):
@@ -131,7 +133,7 @@ def test_3dssg_adapter_names_the_missing_global_files(tmp_path):
     a = get_adapter("3dssg")
     ssg_tree(tmp_path)
     (tmp_path / "relationships.json").unlink()
-    with pytest.raises(DatasetError, match=r"relationships\.json: 3DSSG relationships\.json not found"):
+    with pytest.raises(DatasetError, match=r"relationships_validation\.json: 3DSSG relationship files not found"):
         a.load_inputs(SceneRef("3dssg", SCAN, tmp_path))
 
 

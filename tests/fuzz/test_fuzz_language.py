@@ -26,7 +26,7 @@ def _view() -> ViewLanguage:
     seg[0] = 0
     seg[1, :, :4], seg[1, :, 4:] = 1, 2
     seg[2, :3], seg[3, 1:-1, 1:-1] = 3, 4
-    f = np.random.default_rng(0).normal(size=(5, 3)).astype(np.float32)
+    f = np.random.default_rng(0).normal(size=(5, 4))  # 4-d: 3-d rows are refused as the autoencoder's.astype(np.float32)
     return ViewLanguage(seg, f / np.linalg.norm(f, axis=1, keepdims=True), "v0")
 
 
@@ -70,7 +70,7 @@ def test_seed_loads(folder):
     assert len(read_language_features(folder[0])) == 1
 
 
-SHAPES = ["(4, 6, 8)", "(7, 5)", "(5, 3)", "(4, 0, 8)", "(4, 100000, 100000)", "(-1, 6, 8)", "(4, 6, 8, 1)"]
+SHAPES = ["(4, 6, 8)", "(7, 5)", "(5, 4)", "(4, 0, 8)", "(4, 100000, 100000)", "(-1, 6, 8)", "(4, 6, 8, 1)"]
 
 
 def _save(a, allow_pickle=False) -> bytes:
@@ -87,12 +87,12 @@ def replacement() -> st.SearchStrategy:
         _save(np.zeros((4, H, W), np.float16)), _save(np.zeros((4, H, W), np.int64)), _save(np.zeros((4, H, W), bool)),
         _save(np.zeros((4, H, W), np.complex64)), _save(np.full((4, H, W), "a")), _save(np.zeros((3, H, W), np.float32)),
         _save(np.zeros((4, H + 1, W), np.float32)), _save(np.zeros((4, H, W), np.float32).T),
-        _save(np.zeros((5, 3), np.float32)),
-        _save(np.zeros((0, 3), np.float32)), _save(np.zeros((5,), np.float32)), _save(np.full((5, 3), np.nan, np.float32)),
+        _save(np.zeros((5, 4), np.float32)),
+        _save(np.zeros((0, 4), np.float32)), _save(np.zeros((5,), np.float32)), _save(np.full((5, 4), np.nan, np.float32)),
         _save(np.full((4, H, W), 0.5, np.float32)), _save(np.full((4, H, W), -2.0, np.float32)),
         _save(np.full((4, H, W), 1e30, np.float32)), _save(np.full((4, H, W), np.inf, np.float32)),
         _save(np.full((4, H, W), 2**40, np.int64)), _save(np.zeros((4, H, W), [("a", "<f4")])),
-        _save(np.asfortranarray(np.zeros((4, H, W), np.float32))), _save(np.full((5, 3), 1e300, np.float64)),
+        _save(np.asfortranarray(np.zeros((4, H, W), np.float32))), _save(np.full((5, 4), 1e300, np.float64)),
         b"", b"\x93NUMPY", b"not npy at all",
     ])  # fmt: skip
 

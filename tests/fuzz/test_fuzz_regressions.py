@@ -137,8 +137,9 @@ def _scannet_npy(p):
 OBJ = json.dumps({"scans": [{"scan": "s1", "objects": [{"id": "1", "label": "floor"}]}]}).encode()
 REL = json.dumps({"scans": [{"scan": "s1", "relationships": [[1, 1, 0, "none"]]}]}).encode()
 DEEP = b"[" * 100000 + b"]" * 100000
-F1 = _npy(np.zeros((1, 3), np.float32))
-SSG = {"objects.json": OBJ, "inst.ply": point_seeds()["3rscan_le"]}
+F1 = _npy(np.zeros((1, 4), np.float32))
+PREDICATES_TXT = "\n".join(vocab.predicates()).encode()  # the subset's relationships.txt: no trailing newline
+SSG = {"objects.json": OBJ, "inst.ply": point_seeds()["3rscan_le"], "relationships.txt": PREDICATES_TXT}
 
 # (id, reader, error class or None = loads, {file: bytes}, the file the case is about)
 CASES = [
@@ -212,7 +213,7 @@ CASES = [
      {"v_s.npy": _npy_header("", text="{'descr': ((  ") + bytes(8), "v_f.npy": F1}, "v_s.npy"),
     # float64 features past float32 became inf silently (RuntimeWarning)
     ("npy-features-past-float32", _view, FeatureError,
-     {"v_s.npy": _npy(np.zeros((4, 2, 2), np.float32)), "v_f.npy": _npy(np.full((1, 3), 1e300))}, "v_f.npy"),
+     {"v_s.npy": _npy(np.zeros((4, 2, 2), np.float32)), "v_f.npy": _npy(np.full((1, 4), 1e300))}, "v_f.npy"),
     # MemoryError from np.load allocating the declared 800 GB
     ("scannet-labels-huge-shape", _scannet_npy, DatasetError, {"l.npy": _npy_header("(100000000000,)", "<i8")}, "l.npy"),
     # OverflowError: int(float('inf'))
@@ -238,7 +239,7 @@ CASES = [
      "relationships.json"),
     # OverflowError: int(float('inf')) for an object id
     ("3dssg-inf-object-id", _3dssg, DatasetError,
-     {"relationships.json": REL, "inst.ply": point_seeds()["3rscan_le"],
+     {"relationships.json": REL, "inst.ply": point_seeds()["3rscan_le"], "relationships.txt": PREDICATES_TXT,
       "objects.json": b'{"scans": [{"scan": "s1", "objects": [{"id": Infinity, "label": "a"}]}]}'}, "objects.json"),
     # AttributeError: None.strip() for a short row
     ("scannetpp-short-row", _scannetpp, DatasetError, {"q.csv": b"query_id,subject,predicate,object\nq1,chair\n"}, "q.csv"),

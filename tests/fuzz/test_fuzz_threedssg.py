@@ -12,6 +12,7 @@ from _fuzz_harness import byte_mutation, check, dump_json, fuzz_settings, json_m
 from _ply_seeds import point_seeds
 from relags.datasets.base import SceneInputs, SceneRef
 from relags.datasets.threedssg import ThreeDSSGGT, load_3dssg_gt
+from relags.datasets.vocab import predicates
 from relags.errors import DatasetError
 
 FMT = "3dssg_json"
@@ -22,7 +23,7 @@ SEEDS = {
         {"id": "2", "label": "chair", "global_id": "5"}, {"id": 3, "label": "Table"}]}]},
     "relationships.json": {"scans": [{"scan": SCAN, "split": 0, "objects": {"1": "floor", "2": "chair"},
                                       "relationships": [[2, 1, 15, "standing on"], [3, 1, 15, "standing on"],
-                                                        [2, 3, 3, "close by"]]}]},
+                                                        [2, 3, 6, "close by"]]}]},
 }  # fmt: skip
 
 
@@ -33,6 +34,7 @@ def inputs(tmp_path_factory):
     inst = root / SCAN / "labels.instances.annotated.v2.ply"
     inst.write_bytes(point_seeds()["3rscan_le"])
     gt = {"objects": root / "objects.json", "relationships": root / "relationships.json", "instances": inst}
+    (root / "relationships.txt").write_text("\n".join(predicates()), encoding="utf-8")  # as shipped: no trailing newline
     return SceneInputs(SceneRef("3dssg", SCAN, root), inst, inst, None, None, gt)
 
 
@@ -56,7 +58,7 @@ def run(inputs, name: str, data: bytes):
 
 def test_seeds_load(inputs):
     out = run(inputs, "objects.json", dump_json(SEEDS["objects.json"]))
-    assert out.objects["id"].tolist() == [1, 2, 3] and len(out.relationships) == 3
+    assert out.objects["id"].tolist() == [1, 2] and len(out.relationships) == 3  # the relationship file's objects win
 
 
 @fuzz_settings()

@@ -370,9 +370,11 @@ def test_feature_index_past_the_feature_rows_is_rejected(features):
     expect(FeatureError, "index 6 exceeds the 5 feature rows of v0_f.npy", features / "v0_s.npy", lf.__getitem__, 0)
 
 
-def test_feature_maps_of_the_wrong_size_for_the_camera_are_rejected(features):
-    lf = read_language_features(features, ["v0"], sizes=[(48, 64)])
-    expect(FeatureError, "maps are 6x8 (HxW) but the camera image is 48x64", features / "v0_s.npy", lf.__getitem__, 0)
+def test_feature_maps_that_are_not_the_cameras_picture_are_rejected(features):
+    assert read_language_features(features, ["v0"], sizes=[(48, 64)])[0].seg.shape == (4, 48, 64)  # resampled
+    lf = read_language_features(features, ["v0"], sizes=[(48, 16)])
+    expect(FeatureError, "maps are 6x8 (HxW) but the camera image is 48x16", features / "v0_s.npy", lf.__getitem__, 0)
+    expect(FeatureError, "maps are 6x8 (HxW) but the camera image is 48x16", features / "v0_s.npy", lf.check)
 
 
 def test_missing_feature_file_is_rejected_when_opening(features):
