@@ -90,6 +90,7 @@ def test_3dssg_scan_with_perfect_clusters_and_edge_scores_full_recall(tmp_path, 
     rels = {"scans": [{"scan": "s", "relationships": [[1, 2, predicates().index("left"), "left"]]}]}
     (tmp_path / "o.json").write_text(json.dumps(objs))
     (tmp_path / "r.json").write_text(json.dumps(rels))
+    (tmp_path / "relationships.txt").write_text("\n".join(predicates()))  # the list the ids index, beside the file
     inputs = SceneInputs(
         SceneRef("3dssg", "s", tmp_path), tmp_path / "x.ply", tmp_path,
         gt={"objects": tmp_path / "o.json", "relationships": tmp_path / "r.json", "instances": tmp_path / "inst.ply"},
@@ -122,6 +123,7 @@ def test_3dssg_scan_whose_edge_points_the_wrong_way_loses_predicate_recall(tmp_p
     rels = {"scans": [{"scan": "s", "relationships": [[1, 2, predicates().index("left"), "left"]]}]}
     (tmp_path / "o.json").write_text(json.dumps(objs))
     (tmp_path / "r.json").write_text(json.dumps(rels))
+    (tmp_path / "relationships.txt").write_text("\n".join(predicates()))  # the list the ids index, beside the file
     gt = {"objects": tmp_path / "o.json", "relationships": tmp_path / "r.json", "instances": tmp_path / "inst.ply"}
     inputs = SceneInputs(SceneRef("3dssg", "s", tmp_path), tmp_path / "x.ply", tmp_path, gt=gt)
     cls = enc.encode(list(classes160()))
@@ -274,6 +276,7 @@ def test_3dssg_pairs_matched_below_the_top_level_use_the_edge_between_their_top_
     rels = {"scans": [{"scan": "s", "relationships": [[1, 2, predicates().index("left"), "left"]]}]}
     (tmp_path / "o.json").write_text(json.dumps(objs))
     (tmp_path / "r.json").write_text(json.dumps(rels))
+    (tmp_path / "relationships.txt").write_text("\n".join(predicates()))  # the list the ids index, beside the file
     gt = {"objects": tmp_path / "o.json", "relationships": tmp_path / "r.json", "instances": tmp_path / "inst.ply"}
     inputs = SceneInputs(SceneRef("3dssg", "s", tmp_path), tmp_path / "x.ply", tmp_path, gt=gt)
     cls = enc.encode(list(classes160()))
