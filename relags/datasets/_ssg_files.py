@@ -53,12 +53,14 @@ def find_relationships(root: Path, scan: str) -> Path:
             if len(with_scan) == 1:
                 return with_scan[0]
             if with_scan:
-                raise DatasetError(d, f"scan {scan} appears in {' and '.join(p.name for p in with_scan)}: one split file expected")
+                both = " and ".join(p.name for p in with_scan)
+                raise DatasetError(d, f"scan {scan} appears in {both}: one split file expected")
             raise DatasetError(d, f"scan {scan} is in none of {', '.join(p.name for p in splits)}")
         if (d / FULL_FILE).is_file():
             return d / FULL_FILE
     looked = ", ".join(str(Path(root) / s) if s else str(root) for s in FOLDERS)
-    raise DatasetError(Path(root) / SPLIT_FILES[1], f"3DSSG relationship files not found (relationships_<split>.json or relationships.json in {looked})")
+    msg = f"3DSSG relationship files not found (relationships_<split>.json or relationships.json in {looked})"
+    raise DatasetError(Path(root) / SPLIT_FILES[1], msg)
 
 
 def _bytes(path: Path) -> bytes:
@@ -91,12 +93,14 @@ def predicate_list(rel_path: Path) -> tuple[str, ...]:
 
     txt = Path(rel_path).parent / PREDICATES_FILE
     if not txt.is_file():
-        raise DatasetError(txt, f"not found beside {Path(rel_path).name}: predicate ids are decoded only with the list shipped with the file")
+        msg = f"not found beside {Path(rel_path).name}: predicate ids are decoded only with the list shipped with it"
+        raise DatasetError(txt, msg)
     names = read_name_list(txt)
     ours = predicates()
     if len(names) != len(ours) or names[0] != ours[0]:
-        raise DatasetError(txt, f"lists {len(names)} predicates starting with {names[0]!r}; the 3DSSG subset's "
-                                f"{len(ours)} start with 'none' (the full release's ids differ: use 3DSSG_subset)")  # fmt: skip
+        msg = (f"lists {len(names)} predicates starting with {names[0]!r}; the 3DSSG subset's {len(ours)} start "
+               "with 'none' (the full release's ids differ: use 3DSSG_subset)")  # fmt: skip
+        raise DatasetError(txt, msg)
     unknown = [n for n in names if n not in ours]
     if unknown:
         raise DatasetError(txt, f"predicate {unknown[0]!r} is not one of the 3DSSG subset's {len(ours)}")
@@ -141,7 +145,8 @@ def merged_objects(path: Path, entries: list[dict], scan: str) -> dict[int, str]
         for k, v in e.get("objects", {}).items():
             oid = int_field(k)
             if oid is None or not isinstance(v, str):
-                raise DatasetError(path, f"scan {scan}: object {brief(k)} must map an integer id to a class name, got {brief(v)}")
+                msg = f"scan {scan}: object {brief(k)} must map an integer id to a class name, got {brief(v)}"
+                raise DatasetError(path, msg)
             out[oid] = v
     return out
 
@@ -161,7 +166,8 @@ def merged_triples(path: Path, entries: list[dict], scan: str, names: tuple[str,
                 msg = f"scan {scan}: relationship must be [subject, object, predicate_id, name], got {brief(r)}"
                 raise DatasetError(path, msg)
             if not 0 <= p < len(names):
-                raise DatasetError(path, f"scan {scan}: predicate id {p} outside 0..{len(names) - 1} of {PREDICATES_FILE}")
+                msg = f"scan {scan}: predicate id {p} outside 0..{len(names) - 1} of {PREDICATES_FILE}"
+                raise DatasetError(path, msg)
             if len(r) >= 4 and isinstance(r[3], str) and r[3].strip() != names[p]:
                 raise DatasetError(path, f"scan {scan}: predicate id {p} is {names[p]!r} in {PREDICATES_FILE} but the "
                                          f"triple names it {r[3]!r}: the ids do not match that list")  # fmt: skip

@@ -72,7 +72,8 @@ def load_scannet_gt(inputs: SceneInputs) -> ScanNetGT:
             raise DatasetError(path, e.problem) from None
         if "label" not in pc.props:
             raise DatasetError(path, "labelled mesh has no vertex property 'label'")
-        return ScanNetGT(pc.xyz, _nyu40_labels(path, np.asarray(pc.props["label"], np.int64), inputs.gt.get("label_map")))
+        label = np.asarray(pc.props["label"], np.int64)
+        return ScanNetGT(pc.xyz, _nyu40_labels(path, label, inputs.gt.get("label_map")))
     if "gaussian_labels" in inputs.gt:
         path = Path(inputs.gt["gaussian_labels"])
         from relags.io._npy import load_npy
@@ -140,7 +141,8 @@ def raw_to_nyu40(tsv: Path, wanted: Sequence[int]) -> dict[int, int]:
             raise DatasetError(tsv, f"raw category id {i} of the labelled mesh is not in the file")
         if len(per_id[i]) > 1:
             cats = "; ".join(f"{', '.join(v)} -> {n}" for n, v in sorted(per_id[i].items()))
-            raise DatasetError(tsv, f"raw category id {i} has rows with NYU40 ids {', '.join(map(str, sorted(per_id[i])))} ({cats})")
+            nyu = ", ".join(map(str, sorted(per_id[i])))
+            raise DatasetError(tsv, f"raw category id {i} has rows with NYU40 ids {nyu} ({cats})")
         out[i] = next(iter(per_id[i]))
     return out
 

@@ -93,7 +93,8 @@ def _objects_json(path: Path, scan: str) -> dict[int, str]:
         oid = int_field(o.get("id")) if isinstance(o, dict) else None
         lab = o.get("label") if isinstance(o, dict) else None
         if oid is None or not isinstance(lab, str):
-            raise DatasetError(path, f"scan {scan}: object entry without an integer 'id' and a 'label' string: {brief(o)}")
+            msg = f"scan {scan}: object entry without an integer 'id' and a 'label' string: {brief(o)}"
+            raise DatasetError(path, msg)
         out[oid] = lab
     return out
 

@@ -162,13 +162,14 @@ def _image_size(path: Path, where: str, file_path: str) -> tuple[float, float]:
     from PIL import Image, UnidentifiedImageError
 
     base = path.parent / file_path
-    img = next((base.with_name(base.name + e) for e in _IMAGE_SUFFIXES if base.with_name(base.name + e).is_file()), None)
+    cands = [base.with_name(base.name + e) for e in _IMAGE_SUFFIXES]
+    img = next((c for c in cands if c.is_file()), None)
     if img is None:
         raise CameraError(path, f"{where}: no 'w'/'h' and no image at {file_path!r} (.png/.jpg) to take the size from")
     try:
         with Image.open(img) as im:
             return float(im.size[0]), float(im.size[1])
-    except (OSError, UnidentifiedImageError, ValueError) as e:
+    except (OSError, UnidentifiedImageError, ValueError, Image.DecompressionBombError) as e:
         raise CameraError(img, f"cannot read the image size ({where} of {path.name} has no 'w'/'h'): {e}") from None
 
 

@@ -123,7 +123,9 @@ def _validate(sp: Path, fp: Path, seg: np.ndarray, feats: np.ndarray,
     return seg32, feats32
 
 
-def load_view(folder: str | Path, name: str, size: tuple[int, int] | None = None, stem: str | None = None) -> ViewLanguage:
+def load_view(
+    folder: str | Path, name: str, size: tuple[int, int] | None = None, stem: str | None = None
+) -> ViewLanguage:
     """Load and validate one view.
 
     Args:
@@ -146,7 +148,9 @@ def load_view(folder: str | Path, name: str, size: tuple[int, int] | None = None
 class LanguageFeatures(Sequence):
     """A lazy sequence of :class:`ViewLanguage`: ``len()`` = views, ``[i]`` loads view i from disk."""
 
-    def __init__(self, folder: Path, names: list[str], sizes: list[tuple[int, int]] | None, stems: list[str] | None = None):
+    def __init__(
+        self, folder: Path, names: list[str], sizes: list[tuple[int, int]] | None, stems: list[str] | None = None
+    ):
         self.folder = folder
         self.names = names
         self.sizes = sizes
@@ -189,7 +193,8 @@ def _resolve_stems(folder: Path, names: list[str]) -> list[str]:
         cands = list(dict.fromkeys([langsplat_stem(n), n]))
         have = [c for c in cands if feature_paths(folder, c)[0].is_file()]
         if len(have) > 1:
-            raise FeatureError(folder, f"view {n!r}: both {have[0]}_s.npy (LangSplat's name) and {have[1]}_s.npy exist; remove one")
+            msg = f"view {n!r}: both {have[0]}_s.npy (LangSplat's name) and {have[1]}_s.npy exist; remove one"
+            raise FeatureError(folder, msg)
         stem = have[0] if have else cands[0]
         for p in feature_paths(folder, stem):
             if not p.is_file():
@@ -198,8 +203,9 @@ def _resolve_stems(folder: Path, names: list[str]) -> list[str]:
     seen: dict[str, str] = {}
     for n, st in zip(names, stems):
         if st in seen:
-            raise FeatureError(folder / f"{st}_s.npy", f"views {seen[st]!r} and {n!r} both have this file (LangSplat names "
-                                                        "features by the image name up to its first dot)")  # fmt: skip
+            msg = (f"views {seen[st]!r} and {n!r} both have this file (LangSplat names features by the image "
+                   "name up to its first dot)")  # fmt: skip
+            raise FeatureError(folder / f"{st}_s.npy", msg)
         seen[st] = n
     return stems
 
