@@ -2,16 +2,31 @@
 # Adapter: relags/datasets/threedssg.py. Metrics: relags/eval/recall.py, relags/eval/matching.py.
 name: 3dssg
 layout: |
-  <root>/relationships.json | <root>/3DSSG/relationships.json    3DSSG: {"scans": [{"scan": id,
-                                        "relationships": [[subject_id, object_id, predicate_id, name]]}]}
-  <root>/objects.json | <root>/3DSSG/objects.json                3RScan: {"scans": [{"scan": id,
-                                        "objects": [{"id": "1", "label": "floor", ...}]}]}
-  <root>/<scan_id>/labels.instances.annotated.v2.ply             vertex property `objectId`
-  <root>/<scan_id>/model/point_cloud/iteration_<n>/point_cloud.ply   trained Gaussians
-  <root>/<scan_id>/model/cameras.json | source/sparse/0 | ...    cameras
-  <root>/<scan_id>/source/language_features/                     LangSplat features
-  predicate_id indexes 3dssg_predicates.txt (0 = none). Object labels are matched to the 160
-  classes case-insensitively; objects whose label is not among them are left out.
+  <root>/3DSSG_subset/relationships_{train,validation,test}.json   the 3DSSG subset, as downloaded:
+                                        {"scans": [{"scan", "split", "objects": {"12": "floor", ...},
+                                        "relationships": [[subject:int, object:int, predicate_id:int, name]]}]};
+                                        a scan has one entry per split: all are merged
+  <root>/3DSSG_subset/relationships.txt the 27 predicates predicate_id indexes (none first, no final
+                                        newline): ids are decoded ONLY with this file, checked to be
+                                        the subset's 27 (a longer list is the full release's: refused)
+  (also <root>/ or <root>/3DSSG/ instead of 3DSSG_subset/; a relationships.json there is read the
+   same way, with the relationships.txt beside it)
+  <root>/objects.json | 3DSSG_subset/ | 3DSSG/   optional (full release): object labels when the
+                                        relationship entries carry no "objects"
+  <root>/<scan_id>/labels.instances.annotated.v2.ply             3RScan, vertex property `objectId`
+  <root>/<scan_id>/model/point_cloud/iteration_<n>/point_cloud.ply   trained Gaussians (3DGS output in model/)
+  <root>/<scan_id>/model/cameras.json | source/sparse/0 | sparse/0   cameras (COLMAP names frame-000000.color.jpg)
+  <root>/<scan_id>/source/language_features/                     LangSplat: frame-000000_s.npy / _f.npy
+  Object labels are matched to the 160 classes case-insensitively; objects whose label is not
+  among them are left out. Unannotated pairs of evaluated objects count as `none`.
+download: |
+  3DSSG_subset.zip (3DSSG project page)           -> <root>/3DSSG_subset/ unchanged
+  3RScan scans (3RScan download script) <scan_id>/ -> <root>/<scan_id>/ (labels.instances.annotated.v2.ply;
+                                                     sequence.zip images -> source/images/)
+  COLMAP over source/images                        -> <root>/<scan_id>/source/sparse/0/
+  LangSplat preprocess.py on source/images         -> <root>/<scan_id>/source/language_features/
+  3DGS train.py output folder                      -> <root>/<scan_id>/model/
+  Run: relags benchmark --dataset 3dssg --root <root> --out OUT [--scenes scene01,...]   (docs/real_datasets.md)
 # RIO10 subset: the authors' scene01..scene10 -> 3RScan scan ids.
 scenes:
   scene01: c92fb592-f771-2064-8446-c2605c0202e9

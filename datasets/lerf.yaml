@@ -5,13 +5,22 @@ layout: |
   <root>/<scene>/                      e.g. <root>/figurines/
     images/                            RGB images (frame_00001.jpg, ...)
     sparse/0/                          COLMAP model (or model/cameras.json)
-    language_features/                 LangSplat <image>_s.npy / _f.npy
+    language_features/                 LangSplat frame_00001_s.npy / _f.npy, at the original image
+                                       size: resampled (nearest) to the cameras' size when they differ
     model/point_cloud/iteration_<n>/point_cloud.ply   trained Gaussians (also output/<scene>/...)
-  <root>/label/<scene>/frame_<k>.json  labelme-style GT per evaluation frame:
-                                       {"info": {"name", "width", "height"},
-                                        "objects": [{"category", "bbox", "segmentation": [[x, y], ...]}]}
+  <root>/label/<scene>/frame_<k>.json  LangSplat's GT per evaluation frame (not labelme):
+                                       {"info": {"name": "frame_00002.jpg", "width", "height", ...},
+                                        "objects": [{"category", "group", "segmentation": [[x, y], ...],
+                                                     "area", "layer", "bbox": [x1, y1, x2, y2], ...}]};
+                                       a category may occur several times in one frame (ORed)
   <root>/label/<scene>/frame_<k>.jpg   the frame's image (optional)
   A frame is evaluated in the camera whose image name (without extension) equals the JSON stem.
+download: |
+  LangSplat's lerf_ovs release: lerf_ovs/<scene>/ (images/, sparse/0/) -> <root>/<scene>/
+                                lerf_ovs/label/<scene>/                -> <root>/label/<scene>/
+  LangSplat preprocess.py on <scene>/images    -> <root>/<scene>/language_features/ (not language_features_dim3/)
+  3DGS train.py output folder (-r 1 or -r 2)   -> <root>/<scene>/model/
+  Run: relags benchmark --dataset lerf --root <root> --out OUT   (docs/real_datasets.md)
 scenes: [figurines, ramen, teatime, waldo_kitchen]
 threshold: 0.5                         # predicted mask = rendered query indicator > threshold
 # With CLIP-like features, LERF's canonical-negative relevancy is the usual choice:
