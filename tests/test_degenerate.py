@@ -29,6 +29,7 @@ from relags import artifacts as A
 from relags import pipeline as P
 from relags.config import load_config
 from relags.datasets.base import SceneInputs, SceneRef
+from relags.datasets.vocab import predicates
 from relags.errors import InputError
 
 sys.path.insert(0, str(Path(__file__).parent / "hierarchy"))
@@ -89,6 +90,7 @@ def write_scene(d: Path, scene, cams, views, box, gt_offset=(0.0, 0.0, 0.0)) -> 
     rels = [[b + 1, ids[0] + 1, 6, "close by"] for b in ids[1:]]
     (gt / "objects.json").write_text(json.dumps({"scans": [{"scan": d.name, "objects": objs}]}))
     (gt / "relationships.json").write_text(json.dumps({"scans": [{"scan": d.name, "relationships": rels}]}))
+    (gt / "relationships.txt").write_text("\n".join(predicates()))  # the 27 names the ids index, as shipped
     obj_id = (np.asarray(box) + 1).astype(np.int32)
     pts = PointCloud(np.asarray(scene.means, np.float64) + gt_offset, props={"objectId": obj_id})
     write_points_ply(gt / "instances.ply", pts)
