@@ -244,12 +244,19 @@ def read_language_features(
     if folder.name == DIM3_FOLDER:
         raise FeatureError(folder, "holds LangSplat's 3-d autoencoder features; relags lifts the CLIP features of "
                                    "language_features/ beside it (N x 512)")  # fmt: skip
-    names = list_feature_names(folder) if names is None else [str(n) for n in names]
+    listed = names is None
+    names = list_feature_names(folder) if listed else [str(n) for n in names]
     if sizes is not None:
         sizes = [(int(h), int(w)) for h, w in sizes]
         if len(sizes) != len(names):
             raise FeatureError(folder, f"{len(sizes)} expected sizes given for {len(names)} views")
-    return LanguageFeatures(folder, names, sizes, _resolve_stems(folder, names))
+    stems = list(names) if listed else _resolve_stems(folder, names)  # listed names are the file stems
+    if listed:
+        for n in names:
+            fp = feature_paths(folder, n)[1]
+            if not fp.is_file():
+                raise FeatureError(fp, f"file does not exist (language features of view {n!r})")
+    return LanguageFeatures(folder, names, sizes, stems)
 
 
 def write_language_features(folder: str | Path, view: ViewLanguage) -> None:

@@ -141,3 +141,11 @@ def test_blender_transforms_without_w_h_take_the_size_from_the_image(tmp_path):
     with pytest.raises(CameraError, match=r"transforms_train\.json: frame 1 .*no 'w'/'h' and no image at './train/r_1'"):
         read_cameras(p)
     assert issubclass(CameraError, InputError)
+
+
+def test_listing_a_folder_takes_its_files_as_they_are_named(tmp_path):
+    d = tmp_path / "language_features"
+    _save_langsplat(d, "frame-000000", planted_view("a"))
+    _save_langsplat(d, "frame-000000.color", planted_view("b", seed=1))
+    lf = read_language_features(d)  # no camera names: every *_s.npy, no stem resolution
+    assert lf.names == ["frame-000000", "frame-000000.color"] and len(list(lf)) == 2
