@@ -3,7 +3,11 @@ release's structure: file names, key names, id types, split duplication, line en
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
 import numpy as np
+import pandas as pd
 import pytest
 
 from _release_trees import (
@@ -154,3 +158,38 @@ def test_scannet_a_raw_id_the_tsv_maps_two_ways_or_not_at_all_is_refused(tmp_pat
     inp = a.load_inputs(scannet_tree(tmp_path / "b", [1, 57, 56]))
     with pytest.raises(DatasetError, match=r"combined\.tsv: raw category id 57 .* not in the file"):
         a.load_scannet_gt(inp)
+
+
+def test_3dssg_a_pair_annotated_in_a_later_split_is_scored_with_its_predicate_not_none(tmp_path, monkeypatch):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "eval"))
+    from test_benchmarks import FakeEncoder, grid, gscene, outputs
+
+    from relags.config import RunConfig
+    from relags.eval import evaluate_scene
+    from relags.eval._ssg import ssg_scores
+
+    enc = FakeEncoder()
+    monkeypatch.setattr("relags.eval._scene_data.encode", lambda name, texts: enc.encode(texts))
+    chair, table = grid([0, 0, 0], [0.5, 0.5, 0.5]), grid([0.7, 0, 0], [1.5, 1, 0.8])  # 0.2 apart: `none` is no hit
+    pts = np.vstack([chair, table])
+    oid = np.r_[np.full(len(chair), 1), np.full(len(table), 2)]
+    model_tree(tmp_path / RIO_SCAN)
+    write_instances_ascii(tmp_path / RIO_SCAN / "labels.instances.annotated.v2.ply", pts, oid)
+    entries = split_entries(RIO_SCAN, {1: "chair", 2: "table"}, [triple(1, 2, "left"), triple(2, 1, "right")], per_split=1)
+    write_subset(tmp_path, {RIO_SCAN: entries})  # split 1: chair left table; split 2: table right chair
+    a = get_adapter("3dssg")
+    inputs = a.load_inputs(SceneRef("3dssg", RIO_SCAN, tmp_path))
+    cls, pred = enc.encode(list(classes160())), enc.encode(list(predicates()))
+    f = np.stack([cls[classes160().index("chair")], cls[classes160().index("table")]])
+    edges = pd.DataFrame({"level": [3, 3], "src": [0, 1], "dst": [1, 0],
+                          "embedding": [pred[predicates().index("left")], pred[predicates().index("right")]]})  # fmt: skip
+    lab = np.r_[np.zeros(len(chair), int), np.ones(len(table), int)]
+    out = outputs(gscene(pts), np.stack([lab, lab, lab]), [f, f, f], edges)
+    s = ssg_scores(a.load_3dssg_gt(inputs), out, [f, f, f], edges, cls, pred, 0.5)
+    assert s.pair_gt == [{predicates().index("left")}, {predicates().index("right")}]  # not {none} for split 2's pair
+    m = evaluate_scene("3dssg", inputs, out, RunConfig())
+    got = {(r.metric, r.k): r.value for r in m.itertuples() if r.task == "3dssg"}
+    assert got[("predicate_recall", 3.0)] == 1.0 and got[("triplet_recall", 5.0)] == 1.0
+    write_subset(tmp_path, {RIO_SCAN: entries[:1]})  # what keeping the first entry only did: split 2's pair is `none`
+    s = ssg_scores(a.load_3dssg_gt(inputs), out, [f, f, f], edges, cls, pred, 0.5)
+    assert s.pair_gt == [{predicates().index("left")}, {0}]
