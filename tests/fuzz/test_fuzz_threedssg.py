@@ -23,7 +23,9 @@ SEEDS = {
         {"id": "2", "label": "chair", "global_id": "5"}, {"id": 3, "label": "Table"}]}]},
     "relationships.json": {"scans": [{"scan": SCAN, "split": 0, "objects": {"1": "floor", "2": "chair"},
                                       "relationships": [[2, 1, 15, "standing on"], [3, 1, 15, "standing on"],
-                                                        [2, 3, 6, "close by"]]}]},
+                                                        [2, 3, 6, "close by"]]},
+                                     {"scan": SCAN, "split": 1, "objects": {"3": "table", "2": "chair"},
+                                      "relationships": [[3, 2, 6, "close by"], [2, 3, 6, "close by"]]}]},
 }  # fmt: skip
 
 
@@ -58,7 +60,8 @@ def run(inputs, name: str, data: bytes):
 
 def test_seeds_load(inputs):
     out = run(inputs, "objects.json", dump_json(SEEDS["objects.json"]))
-    assert out.objects["id"].tolist() == [1, 2] and len(out.relationships) == 3  # the relationship file's objects win
+    # the relationship file's objects win; its two split entries are merged (a repeated triple once)
+    assert out.objects["id"].tolist() == [1, 2, 3] and len(out.relationships) == 4
 
 
 @fuzz_settings()
