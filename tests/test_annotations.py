@@ -95,7 +95,7 @@ def test_the_adapter_refuses_an_id_that_is_not_its_name_in_relationships_txt(pla
     (tmp_path / "relationships.txt").write_bytes((planted[0] / "relationships.txt").read_bytes())
     bad = {"scans": [{"split": 1, "objects": {"1": "chair", "2": "table"}, "relationships": [[1, 2, 0, "supported by"]], "scan": "s"}]}
     (tmp_path / "relationships.json").write_text(json.dumps(bad))
-    with pytest.raises(DatasetError, match="predicate id 0 is not 'supported by'"):
+    with pytest.raises(DatasetError, match="predicate id 0 is .none. in relationships.txt but the triple names it .supported by."):
         read_relationships(tmp_path / "relationships.json")
 
 

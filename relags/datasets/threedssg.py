@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 
 from relags.datasets._layout import dataset_yaml, require_file, scene_paths, scene_refs
-from relags.datasets._ssg_files import FOLDERS, find_relationships, int_field, read_scan
+from relags.datasets._ssg_files import FOLDERS, find_relationships, int_field, predicate_list, read_scan
 from relags.datasets.base import SceneInputs, SceneRef, safe_join
 from relags.errors import DatasetError, InputError
 from relags.io._json import brief, load_json
@@ -130,47 +130,30 @@ def load_3dssg_gt(inputs: SceneInputs) -> ThreeDSSGGT:
     return ThreeDSSGGT(objects, relationships, pc.xyz, np.asarray(pc.props["objectId"], np.int64))
 
 
-def read_predicate_list(path: str | Path) -> tuple[str, ...]:
-    """The lines of a 3DSSG ``relationships.txt`` (no trailing newline in the real file; CRLF accepted)."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as e:
-        raise DatasetError(p, f"cannot read the predicate list: {getattr(e, 'strerror', None) or type(e).__name__}") from None
-    names = tuple(ln.strip() for ln in text.splitlines())
-    if not names or any(not n for n in names):
-        raise DatasetError(p, "predicate list is empty or has blank lines")
-    return names
-
-
 def read_relationships(path: str | Path, scan: str | None = None) -> pd.DataFrame:
-    """One scan's triples from a 3DSSG relationships file, ids decoded with the ``relationships.txt`` beside it.
+    """One scan's triples from a 3DSSG relationships file, ids decoded with the ``relationships.txt``
+    beside it (:func:`relags.datasets._ssg_files.read_scan`: every split entry merged, each
+    triple's name checked against the line its id points at).
 
-    Every entry of the scan is merged (the subset lists a scan once per ``split``); with ``scan``
-    None the file must hold one scan. Each triple's name must be the line its id points at.
+    Args:
+        path: ``relationships*.json``.
+        scan: the scan; None for a file that holds one scan only.
 
     Returns:
         DataFrame ``src``, ``dst`` (int64 object ids), ``predicate`` (int64, 0-based line of
         ``relationships.txt``), ``name`` (str).
     """
     p = Path(path)
-    names = read_predicate_list(p.with_name("relationships.txt"))
     data = _load_json(p)
-    if not isinstance(data, dict) or not isinstance(data.get("scans"), list):
-        raise DatasetError(p, "expected an object with a 'scans' list")
-    entries = [s for s in data["scans"] if isinstance(s, dict) and (scan is None or s.get("scan") == scan)]
-    if not entries or (scan is None and len({str(s.get("scan")) for s in entries}) != 1):
-        raise DatasetError(p, f"scan {scan} not found" if scan is not None else "expected exactly one scan (pass scan=)")
-    rows = []
-    for e in entries:
-        if not isinstance(e.get("relationships"), list):
-            raise DatasetError(p, f"scan {e.get('scan')}: expected a 'relationships' list")
-        for r in e["relationships"]:
-            s, d, k = (_int_field(r[j]) for j in range(3)) if isinstance(r, list) and len(r) == 4 else (None,) * 3
-            if s is None or d is None or k is None or not isinstance(r[3], str):
-                raise DatasetError(p, f"relationship must be [subject, object, predicate_id, name], got {brief(r)}")
-            if not 0 <= k < len(names) or names[k] != r[3].strip():
-                raise DatasetError(p, f"predicate id {k} is not {r[3]!r} in relationships.txt ({len(names)} lines)")
-            rows.append((s, d, k, names[k]))
+    if scan is None:
+        scans = {str(e.get("scan")) for e in (data.get("scans") or []) if isinstance(e, dict)} if isinstance(data, dict) else set()
+        if len(scans) != 1:
+            raise DatasetError(p, "expected exactly one scan (pass scan=)")
+        scan = scans.pop()
+    from relags.datasets.vocab import predicates
+
+    _, triples = read_scan(p, data, scan)  # predicate = index into predicates()
+    names, ours = predicate_list(p), predicates()
+    rows = [(s_, d, names.index(ours[k]), ours[k]) for s_, d, k in triples]
     df = pd.DataFrame(rows, columns=["src", "dst", "predicate", "name"])
     return df.astype({"src": np.int64, "dst": np.int64, "predicate": np.int64, "name": object})
