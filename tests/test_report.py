@@ -12,7 +12,8 @@ import pandas as pd
 
 from relags import artifacts as A
 from relags.report import write_report
-from relags.report.tables import ablation_tables, markdown, paper_tables, scene_means, timing_table
+from relags.report.ablation import ablation_deltas, ablation_summary, ablation_tables, direction
+from relags.report.tables import markdown, paper_tables, scene_means, timing_table
 
 
 def _metrics() -> pd.DataFrame:
@@ -49,13 +50,33 @@ def test_paper_numbers_stand_beside_ours_only_for_paper_datasets():
     assert "paper" not in without["Tab. 1: 3D scene graph (3DSSG protocol)"].columns
 
 
-def test_ablation_tables_put_variants_side_by_side():
+def test_ablation_tables_put_variants_side_by_side_with_deltas_to_default():
     abl = dict(ablation_tables(_metrics()))
     mwp = abl["MWP on/off"].set_index("metric")
-    assert list(mwp.columns) == ["default", "mwp_off"]
-    assert math.isclose(mwp.loc["3dssg object_recall@5", "default"], 0.65, abs_tol=1e-12)
-    assert math.isclose(mwp.loc["3dssg object_recall@5", "mwp_off"], 0.55, abs_tol=1e-12)
+    assert list(abl["MWP on/off"].columns) == ["metric", "paper", "default", "mwp_off"]
+    assert abl["MWP on/off"].columns.name is None  # no empty 'variant' header cell
+    assert mwp.loc["3dssg object_recall@5", "default"] == "0.650"
+    # planted: mwp_off = default - 0.1; the paper's mwp_off also lowers object recall@5 (0.65 -> 0.57)
+    assert mwp.loc["3dssg object_recall@5", "mwp_off"] == "0.550 (-0.100 ✓)"
+    assert mwp.loc["3dssg object_recall@5", "paper"] == "↓"
+    assert mwp.loc["scannet_19 miou", "paper"] == "–" and mwp.loc["scannet_19 miou", "mwp_off"] == "0.450 (-0.100)"
+    assert list(mwp.index[:2]) == ["3dssg object_recall@10", "3dssg object_recall@5"]  # paper-ablated rows first
     assert "τ_lang" not in abl  # no τ_lang variants in this run
+
+
+def test_ablation_deltas_compare_signs_with_the_paper():
+    m = _metrics()
+    up = m["variant"].eq("rofa_off") & m["metric"].eq("object_recall") & m["k"].eq(10.0)
+    m.loc[up, "value"] = 0.95  # planted: rofa_off raises object recall@10 where the paper lowers it (0.79 -> 0.75)
+    d = ablation_deltas(m).set_index(["variant", "label"])
+    r = d.loc[("rofa_off", "3dssg object_recall@10")]
+    assert math.isclose(r["delta"], 0.95 - 0.85, abs_tol=1e-12) and r["ours"] == "up" and r["paper"] == "down"
+    assert r["agrees"] is False or r["agrees"] == False  # noqa: E712
+    assert d.loc[("rofa_off", "3dssg object_recall@5"), "agrees"] == True  # noqa: E712
+    assert d.loc[("mwp_off", "scannet_19 miou"), "agrees"] is None  # the paper did not ablate it
+    lines = ablation_summary(m)
+    assert len(lines) == 2 and lines[1].startswith("ROFA on/off: rofa_off vs default: as the paper on 1 of 2 metrics")
+    assert direction(0.004) == "none" and direction(-0.006) == "down"
 
 
 def test_markdown_tables_show_missing_values_as_dashes():
@@ -96,7 +117,12 @@ def test_write_report_writes_markdown_csv_and_a_self_contained_html(tmp_path):
     assert "0.680" in html and "s2.ply: truncated" in html  # paper number and the failure reason
     imgs = re.findall(r"src='data:image/png;base64,([A-Za-z0-9+/=]+)'", html)
     assert len(imgs) == 3 and all(base64.b64decode(i)[:8] == b"\x89PNG\r\n\x1a\n" for i in imgs)
-    assert "src='http" not in html and "href=" not in html  # nothing external
+    assert "src='http" not in html and "href='http" not in html  # nothing external
+    assert "<h2>Ablations at a glance</h2>" in html and html.index("at a glance") < html.index("Tab. 1")
+    abl = html[html.index("<h2>Ablation: MWP on/off</h2>") :]
+    heads = re.findall(r"<th>([^<]*)</th>", abl[: abl.index("</thead>")])
+    assert heads == ["metric", "paper", "default", "mwp_off"]  # no empty 'variant' cell first
+    assert "<b class='ok'>✓</b>" in abl
     md = (tmp_path / "benchmark.md").read_text()
     assert "## Tab. 1: 3D scene graph (3DSSG protocol)" in md and "| 3dssg | object_recall@5 | 0.650 | 2 | 0.680 |" in md
     csvs = sorted(p.name for p in (tmp_path / "tables").glob("*.csv"))

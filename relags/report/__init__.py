@@ -21,7 +21,8 @@ from relags import artifacts as A
 from relags.io._atomic import atomic_write
 from relags.report import plots
 from relags.report.paper import PAPER_DATASETS
-from relags.report.tables import ablation_tables, markdown, paper_tables, per_scene_table, timing_table, undefined_table
+from relags.report.ablation import FLAT, ablation_deltas, ablation_summary, ablation_tables
+from relags.report.tables import markdown, paper_tables, per_scene_table, timing_table, undefined_table
 
 __all__ = ["write_report", "load_run"]
 
@@ -69,6 +70,11 @@ def write_report(run_dir: str | Path) -> Path:
     for title, df in sections:
         with atomic_write(tables_dir / f"{_slug(title)}.csv", "w") as fh:  # a killed report leaves no half file
             df.to_csv(fh, index=False)
+    deltas = ablation_deltas(metrics)
+    if not deltas.empty:
+        with atomic_write(tables_dir / "ablation_deltas.csv", "w") as fh:  # the numbers behind the ablation cells
+            deltas.to_csv(fh, index=False)
+    summary = ablation_summary(metrics)
     pngs = {
         "per-scene results": plots.per_scene_bars(metrics, run_dir / "plots" / "per_scene.png") if not metrics.empty else None,
         "recall curves": plots.recall_curves(metrics, run_dir / "plots" / "recall_curves.png") if not metrics.empty else None,
@@ -76,13 +82,15 @@ def write_report(run_dir: str | Path) -> Path:
     }
     head = _header(info, with_paper)
     md = [f"# Benchmark report: {dataset} ({info.get('run_id', '')})", "", *head, ""]
+    if summary:
+        md += ["## Ablations at a glance", "", ABLATION_NOTE, "", *[f"- {line}" for line in summary], ""]
     for title, df in sections:
         md += [f"## {title}", "", markdown(df), ""]
     md += [f"![{k}](plots/{f})" for k, f in zip(pngs, ("per_scene.png", "recall_curves.png", "timings.png")) if pngs[k]]
     with atomic_write(run_dir / "benchmark.md", "w") as fh:
         fh.write("\n".join(md) + "\n")
     out = run_dir / "benchmark.html"
-    html = _html(info, head, sections, pngs)
+    html = _html(info, head, sections, pngs, summary)
     with atomic_write(out, "w") as fh:
         fh.write(html)
     return out
@@ -104,21 +112,37 @@ def _header(info: dict, with_paper: bool) -> list[str]:
     return lines
 
 
-def _html(info: dict, head: list[str], sections, pngs) -> str:
+ABLATION_NOTE = (
+    "Ablation cells read 'value (Δ against default, ✓ / ✗: moves as the paper's ablation did or not)'; "
+    f"|Δ| < {FLAT} counts as no change; the 'paper' column is the paper's direction (↑ ↓, = no change, "
+    "– not ablated in the paper)."
+)
+
+
+def _marks(table_html: str) -> str:
+    return table_html.replace(" ✓)", " <b class='ok'>✓</b>)").replace(" ✗)", " <b class='bad'>✗</b>)")
+
+
+def _html(info: dict, head: list[str], sections, pngs, summary: list[str] = ()) -> str:
     title = f"Benchmark report: {info.get('dataset', '')} ({info.get('run_id', '')})"
     css = (
         "body{font-family:system-ui,sans-serif;margin:2em;max-width:1200px}"
         "table{border-collapse:collapse;margin:.5em 0 1.5em}td,th{border:1px solid #ccc;padding:3px 8px;font-size:13px}"
-        "th{background:#f3f3f3}img{max-width:100%}"
+        "th{background:#f3f3f3}img{max-width:100%}.ok{color:#1a7f37}.bad{color:#cf222e}"
+        ".glance li{margin:.2em 0}"
     )
     from relags.viz.gallery import GALLERY_CSS, run_gallery_html  # per-scene pictures (issue 9)
 
     css += GALLERY_CSS
     parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title><style>{css}</style></head><body>"]
     parts.append(f"<h1>{html.escape(title)}</h1><ul>" + "".join(f"<li>{html.escape(h[2:])}</li>" for h in head) + "</ul>")
+    if summary:
+        items = "".join(f"<li>{html.escape(line)}</li>" for line in summary)
+        parts.append(f"<h2>Ablations at a glance</h2><p>{html.escape(ABLATION_NOTE)}</p><ul class='glance'>{items}</ul>")
     for t, df in sections:
         parts.append(f"<h2>{html.escape(t)}</h2>")
-        parts.append(df.to_html(index=False, na_rep="–", float_format=lambda v: f"{v:.3f}", border=0))
+        table = df.to_html(index=False, na_rep="–", float_format=lambda v: f"{v:.3f}", border=0)
+        parts.append(_marks(table) if t.startswith("Ablation") else table)
     for name, data in pngs.items():
         if data:
             b64 = base64.b64encode(data).decode()

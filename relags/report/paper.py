@@ -48,3 +48,46 @@ def paper_value(task: str, metric: str, k: float | None) -> float | None:
     """The paper's number for one metric, or None."""
     kk = None if k is None or k != k else float(k)
     return PAPER.get((task, metric, kk))
+
+
+PAPER_ABLATION_DELTAS: dict[tuple[str, str, str, float | None], float] = {
+    # (variant, task, metric, k) -> the paper's value of the variant minus its full method's, in [0, 1] units.
+    # Tab. 5 (LERF-OVS mean mIoU): Base 55.88, Base+M. 62.04, Full 64.36; Tab. 7 (τ_contrib): − 57.84.
+    # "mwp_off" is the τ_contrib table's "−" row (pruning off, ROFA on): 57.84 − 64.36.
+    ("mwp_off", "lerf", "miou", None): -0.0652,
+    ("rofa_off", "lerf", "miou", None): -0.0232,
+    # Tab. 6 (τ_lang on LERF-OVS, mean mIoU; 3 is the default, 64.36)
+    ("tau_lang_1", "lerf", "miou", None): -0.0358,
+    ("tau_lang_2", "lerf", "miou", None): -0.0214,
+    ("tau_lang_4", "lerf", "miou", None): -0.0129,
+    # Tab. 7 (τ_contrib on LERF-OVS, mIoU; 5e-4 is the default)
+    ("tau_contrib_5e-3", "lerf", "miou", None): -0.0509,
+    ("tau_contrib_5e-2", "lerf", "miou", None): -0.0683,
+    ("tau_contrib_5e-1", "lerf", "miou", None): -0.2518,
+    # Appendix Tab. (3DSSG scene graph): Base+M. 0.65/0.75/0.77/0.87 vs Base+M.+R. 0.68/0.79/0.79/0.87.
+    ("rofa_off", "3dssg", "object_recall", 5.0): -0.03,
+    ("rofa_off", "3dssg", "object_recall", 10.0): -0.04,
+    ("rofa_off", "3dssg", "predicate_recall", 3.0): -0.02,
+    ("rofa_off", "3dssg", "predicate_recall", 5.0): 0.0,
+    # The same table has no "ROFA without MWP" row: Base (neither) vs Base+M. is the nearest, the
+    # effect of adding MWP without ROFA (0.57/0.69/0.75/0.85 vs 0.65/0.75/0.77/0.87).
+    ("mwp_off", "3dssg", "object_recall", 5.0): -0.08,
+    ("mwp_off", "3dssg", "object_recall", 10.0): -0.06,
+    ("mwp_off", "3dssg", "predicate_recall", 3.0): -0.02,
+    ("mwp_off", "3dssg", "predicate_recall", 5.0): -0.02,
+}
+"""The paper's ablation effects: Δ = (variant) − (default, the paper's full method) per metric.
+
+Only what the paper measured is here; the direction a report expects is the sign of Δ (``none``
+when it is 0, i.e. the paper saw no change). Metrics the paper did not ablate have no entry.
+"""
+
+
+def paper_delta(variant: str, task: str, metric: str, k: float | None) -> float | None:
+    """The paper's Δ (variant − default) for one metric, or None when the paper did not ablate it.
+
+    >>> paper_delta("rofa_off", "lerf", "miou", float("nan"))
+    -0.0232
+    """
+    kk = None if k is None or k != k else float(k)
+    return PAPER_ABLATION_DELTAS.get((variant, task, metric, kk))

@@ -12,19 +12,6 @@ import pandas as pd
 
 from relags.report.paper import TABLES, paper_value
 
-ABLATIONS = (
-    ("MWP on/off", ("default", "mwp_off")),
-    ("ROFA on/off", ("default", "rofa_off")),
-    ("τ_lang", ("tau_lang_1", "tau_lang_2", "tau_lang_3", "default", "tau_lang_4")),
-    ("τ_contrib", ("mwp_off", "default", "tau_contrib_5e-4", "tau_contrib_5e-3", "tau_contrib_5e-2", "tau_contrib_5e-1")),
-)
-"""(title, variants in display order) of the ablation tables; absent variants are left out.
-
-``default`` stands for τ_lang = 3 and τ_contrib = 5e-4 (the paper's values) and ``mwp_off`` for
-"no pruning" (the "−" column of the paper's τ_contrib ablation).
-"""
-
-
 def metric_label(metric: str, k: float) -> str:
     """'object_recall', 5 -> 'object_recall@5'; NaN k -> the bare name.
 
@@ -74,23 +61,6 @@ def paper_tables(metrics: pd.DataFrame, with_paper: bool) -> list[tuple[str, pd.
         t = paper_table(metrics, tuple(rest), False)
         if not t.empty:
             out.append(("Other tasks", t))
-    return out
-
-
-def ablation_tables(metrics: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
-    """Ablations present in the run: rows (task, metric), one column per variant (scene means)."""
-    m = scene_means(metrics)
-    if m.empty:
-        return []
-    m = m.assign(label=[f"{t} {metric_label(a, k)}" for t, a, k in zip(m["task"], m["metric"], m["k"])])
-    have = set(m["variant"])
-    out = []
-    for title, variants in ABLATIONS:
-        vs = [v for v in variants if v in have]
-        if len(vs) < 2 or vs == ["default"]:
-            continue
-        t = m[m["variant"].isin(vs)].pivot_table(index="label", columns="variant", values="value", aggfunc="first", dropna=False)
-        out.append((title, t[vs].reset_index().rename(columns={"label": "metric"})))
     return out
 
 

@@ -1,0 +1,160 @@
+"""Ablation tables read against the paper: Δ to the default variant, its sign, the paper's direction.
+
+For every ablation of a run (MWP on/off, ROFA on/off, τ_lang, τ_contrib) and every metric,
+Δ = (variant) − (default) of the scene means. A Δ smaller than :data:`FLAT` in magnitude counts as
+no change (``none``), otherwise ``up`` or ``down``. Where the paper ablated the same metric
+(:data:`relags.report.paper.PAPER_ABLATION_DELTAS`) its direction stands beside ours and the row
+says whether they agree. :func:`ablation_summary` condenses each ablation into one line.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+from relags.report.paper import paper_delta
+from relags.report.tables import metric_label, scene_means
+
+ABLATIONS = (
+    ("MWP on/off", ("default", "mwp_off")),
+    ("ROFA on/off", ("default", "rofa_off")),
+    ("τ_lang", ("tau_lang_1", "tau_lang_2", "tau_lang_3", "default", "tau_lang_4")),
+    ("τ_contrib", ("mwp_off", "default", "tau_contrib_5e-4", "tau_contrib_5e-3", "tau_contrib_5e-2", "tau_contrib_5e-1")),
+)
+"""(title, variants in display order) of the ablation tables; absent variants are left out.
+
+``default`` stands for τ_lang = 3 and τ_contrib = 5e-4 (the paper's values) and ``mwp_off`` for
+"no pruning" (the "−" column of the paper's τ_contrib ablation).
+"""
+
+FLAT = 0.005
+"""|Δ| below this (half a percentage point) counts as no change."""
+
+COUNT_METRICS = ("n_queries",)
+"""Metrics that count things rather than score them: no Δ, no direction."""
+
+ARROW = {"up": "↑", "down": "↓", "none": "="}
+
+
+def direction(delta: float | None, flat: float = FLAT) -> str | None:
+    """``"up"``, ``"down"`` or ``"none"`` (|Δ| < ``flat``); None for a missing Δ.
+
+    >>> direction(0.02), direction(-0.01), direction(0.001), direction(float("nan"))
+    ('up', 'down', 'none', None)
+    """
+    if delta is None or (isinstance(delta, float) and math.isnan(delta)):
+        return None
+    return "none" if abs(delta) < flat else ("up" if delta > 0 else "down")
+
+
+def ablation_deltas(metrics: pd.DataFrame) -> pd.DataFrame:
+    """One row per (ablation, variant, metric): default and variant scene means, Δ, our direction,
+    the paper's Δ and direction (None where the paper did not ablate the metric) and ``agrees``
+    (True/False, None without a paper direction)."""
+    cols = ["ablation", "variant", "task", "metric", "k", "label", "default", "value", "delta", "ours",
+            "paper_delta", "paper", "agrees"]  # fmt: skip
+    m = scene_means(metrics)
+    if m.empty or "default" not in set(m["variant"]):
+        return pd.DataFrame(columns=cols)
+    m = m[~m["metric"].isin(COUNT_METRICS)]
+    key = ["task", "metric", "k"]
+    base = m[m["variant"] == "default"].set_index(key)["value"]
+    rows, shown = [], set()
+    have = set(m["variant"])
+    for title, variants in ABLATIONS:
+        own = [v for v in variants if v != "default" and v in have]
+        if not set(own) - shown:  # e.g. τ_contrib with only mwp_off: the MWP table says it all
+            continue
+        shown |= set(own)
+        for v in own:
+            for r in m[m["variant"] == v].itertuples():
+                d0 = base.get((r.task, r.metric, r.k), np.nan)
+                delta = float(r.value - d0)
+                pd_ = paper_delta(v, r.task, r.metric, r.k)
+                ours, paper = direction(delta), direction(pd_)
+                agrees = None if paper is None or ours is None else ours == paper
+                rows.append((title, v, r.task, r.metric, r.k, f"{r.task} {metric_label(r.metric, r.k)}", float(d0),
+                             float(r.value), delta, ours, pd_, paper, agrees))  # fmt: skip
+    return pd.DataFrame(rows, columns=cols)
+
+
+def _cell(value: float, delta: float, agrees) -> str:
+    mark = "" if agrees is None else (" ✓" if agrees else " ✗")
+    if math.isnan(delta):
+        return f"{value:.3f}"
+    return f"{value:.3f} ({delta:+.3f}{mark})"
+
+
+def _expects(rows: pd.DataFrame) -> str:
+    """The paper's direction(s) for one metric across an ablation's variants."""
+    have = rows[rows["paper"].notna()]
+    if have.empty:
+        return "–"
+    dirs = set(have["paper"])
+    if len(dirs) == 1 and len(have) == len(rows):
+        return ARROW[dirs.pop()]
+    return ", ".join(f"{v} {ARROW[p]}" for v, p in zip(have["variant"], have["paper"]))
+
+
+def ablation_tables(metrics: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
+    """Display tables, one per ablation present in the run (at least one variant beside default).
+
+    Rows: metrics, those the paper ablated first. Columns: ``metric``, ``paper`` (the paper's
+    direction of the variants against default: ↑ ↓ or = for no change, – where it did not ablate
+    the metric), ``default`` and one column per variant, ``"value (Δ mark)"`` with the mark ✓ / ✗
+    when the paper has a direction for that cell.
+    """
+    d = ablation_deltas(metrics)
+    out = []
+    for title, variants in ABLATIONS:
+        sel = d[d["ablation"] == title]
+        if sel.empty:
+            continue
+        vs = [v for v in variants if v == "default" or v in set(sel["variant"])]
+        recs = []
+        for label, rows in sel.groupby("label", sort=False):
+            rec = {"metric": label, "paper": _expects(rows), "default": f"{rows['default'].iloc[0]:.3f}"}
+            for r in rows.itertuples():
+                rec[r.variant] = _cell(r.value, r.delta, r.agrees)
+            rec["_key"] = (rows["paper"].isna().all(), label)
+            recs.append(rec)
+        recs.sort(key=lambda r: r.pop("_key"))
+        t = pd.DataFrame(recs, columns=["metric", "paper", *vs]).fillna("–")
+        t.columns.name = None
+        out.append((title, t))
+    return out
+
+
+def _line(title: str, rows: pd.DataFrame) -> str:
+    parts = []
+    for v, r in rows.groupby("variant", sort=False):
+        judged = r[r["agrees"].notna()]
+        valid = r[r["ours"].notna()]
+        n_up, n_down = int((valid["ours"] == "up").sum()), int((valid["ours"] == "down").sum())
+        text = f"{v} vs default"
+        if len(judged):
+            agree = int(judged["agrees"].astype(bool).sum())
+            ex = judged.iloc[0]
+            text += (f": as the paper on {agree} of {len(judged)} metrics it ablated "
+                     f"({ex['label']} {ex['delta']:+.3f}, paper {ex['paper_delta']:+.3f})")  # fmt: skip
+        else:
+            text += ": the paper did not ablate these metrics"
+        text += f"; all {len(valid)} metrics: {n_up} up, {n_down} down, mean Δ {valid['delta'].mean():+.3f}"
+        parts.append(text)
+    return f"{title}: " + "; ".join(parts)
+
+
+def ablation_summary(metrics: pd.DataFrame) -> list[str]:
+    """One line per ablation present: per variant, on how many of the metrics the paper ablated
+    it moves the paper's way (with the first such metric's Δ beside the paper's), and its ups,
+    downs and mean Δ over all metrics."""
+    d = ablation_deltas(metrics)
+    lines = []
+    for title, variants in ABLATIONS:
+        sel = d[d["ablation"] == title]
+        if not sel.empty:
+            order = {v: i for i, v in enumerate(variants)}
+            lines.append(_line(title, sel.sort_values("variant", key=lambda s: s.map(order), kind="stable")))
+    return lines
