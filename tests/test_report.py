@@ -75,7 +75,9 @@ def test_ablation_deltas_compare_signs_with_the_paper():
     assert d.loc[("rofa_off", "3dssg object_recall@5"), "agrees"] == True  # noqa: E712
     assert d.loc[("mwp_off", "scannet_19 miou"), "agrees"] is None  # the paper did not ablate it
     lines = ablation_summary(m)
-    assert len(lines) == 2 and lines[1].startswith("ROFA on/off: rofa_off vs default: as the paper on 1 of 2 metrics")
+    assert len(lines) == 2 and lines[1].startswith("ROFA on/off: partly as the paper's (1/2 metrics) — rofa_off 3dssg "
+                                                   "object_recall@10 +0.100 vs paper -0.040 ✗")
+    assert lines[0].startswith("MWP on/off: moves as the paper's (2/2 metrics)")
     assert direction(0.004) == "none" and direction(-0.006) == "down"
 
 

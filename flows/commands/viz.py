@@ -123,9 +123,10 @@ def render_scene_output(
 
 def graph_png(
     scene_out: Path, out: Path, level: Optional[int] = None, obj: Optional[int] = None, vocab: Optional[Path] = None,
-    view: Optional[int] = None, width: int = 800,
+    view: Optional[int] = None, width: int = 800, top_k: int = 2,
 ) -> Path:  # fmt: skip
-    """Draw a scene output's graph (inter-object, or object ``obj``'s parts) as a PNG."""
+    """Draw a scene output's graph (inter-object, or object ``obj``'s parts) as a PNG; ``top_k``
+    non-``none`` edges per node, numbered with a legend (0: every edge, labelled in place)."""
     from relags.encoders import get_encoder
     from relags.errors import InputError
     from relags.viz.gallery import png_bytes, run_config
@@ -146,11 +147,11 @@ def graph_png(
         top = so.level_frame(so.n_levels)
         if obj not in set(top["cluster_id"].tolist()):
             raise InputError(scene_out / "clusters.parquet", f"--object {obj}: no such cluster at the top level")
-        fig = object_graph_figure(so.clusters, so.edges, obj, level or cfg.graph.intra_level, names, cam)
+        fig = object_graph_figure(so.clusters, so.edges, obj, level or cfg.graph.intra_level, names, cam, top_k or None)
     else:
         if level is not None and not 1 <= level <= so.n_levels:
             raise InputError(None, f"--level {level}: the scene has levels 1..{so.n_levels}")
-        fig = graph_figure(so.clusters, so.edges, level, names=names, camera=cam)
+        fig = graph_figure(so.clusters, so.edges, level, names=names, camera=cam, top_k=top_k or None)
     return _write_png(png_bytes(fig, width), out)
 
 
@@ -183,9 +184,10 @@ def register(app: typer.Typer) -> None:
         vocab: Optional[Path] = typer.Option(None, "--vocab", help=VOCAB_HELP),
         view: Optional[int] = typer.Option(None, "--view", help="Place nodes at their centres projected into this camera (default: top-down)."),
         width: int = typer.Option(800, "--width", help="PNG width in pixels."),
+        top_k: int = typer.Option(2, "--top-k", min=0, help="Edges per node: its k most confident non-'none' ones, numbered with a legend (0: all, labelled in place)."),
     ) -> None:
-        """Draw the scene graph: nodes labelled with class names, edges with the top predicate and score."""
-        typer.echo(graph_png(scene_out, out, level, obj, vocab, view, width))
+        """Draw the scene graph: nodes labelled with class names, the top-k confident edges per node (edges.parquet has them all)."""
+        typer.echo(graph_png(scene_out, out, level, obj, vocab, view, width, top_k))
 
     @app.command("viewer-export")
     def export(

@@ -127,29 +127,37 @@ def ablation_tables(metrics: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
     return out
 
 
+def _verdict(agree: int, judged: int) -> str:
+    if not judged:
+        return "the paper did not ablate these metrics"
+    if agree == judged:
+        return f"moves as the paper's ({agree}/{judged} metrics)"
+    return f"{'partly as' if agree else 'not as'} the paper's ({agree}/{judged} metrics)"
+
+
 def _line(title: str, rows: pd.DataFrame) -> str:
-    parts = []
-    for v, r in rows.groupby("variant", sort=False):
-        judged = r[r["agrees"].notna()]
-        valid = r[r["ours"].notna()]
-        n_up, n_down = int((valid["ours"] == "up").sum()), int((valid["ours"] == "down").sum())
-        text = f"{v} vs default"
-        if len(judged):
-            agree = int(judged["agrees"].astype(bool).sum())
-            ex = judged.iloc[0]
-            text += (f": as the paper on {agree} of {len(judged)} metrics it ablated "
-                     f"({ex['label']} {ex['delta']:+.3f}, paper {ex['paper_delta']:+.3f})")  # fmt: skip
-        else:
-            text += ": the paper did not ablate these metrics"
-        text += f"; all {len(valid)} metrics: {n_up} up, {n_down} down, mean Δ {valid['delta'].mean():+.3f}"
-        parts.append(text)
-    return f"{title}: " + "; ".join(parts)
+    judged = rows[rows["agrees"].notna()]
+    agree = int(judged["agrees"].astype(bool).sum())
+    examples = []
+    for v, r in judged.groupby("variant", sort=False):  # per variant its metric of largest paper effect
+        ex = r.loc[r["paper_delta"].abs().idxmax()]
+        mark = "✓" if ex["agrees"] else "✗"
+        examples.append(f"{v} {ex['label']} {ex['delta']:+.3f} vs paper {ex['paper_delta']:+.3f} {mark}")
+    valid = rows[rows["ours"].notna()]
+    n_up, n_down = int((valid["ours"] == "up").sum()), int((valid["ours"] == "down").sum())
+    text = f"{title}: {_verdict(agree, len(judged))}"
+    if examples:
+        text += " — " + "; ".join(examples)
+    n_var = rows["variant"].nunique()
+    return text + (f". All {len(valid)} (variant, metric) cells: {n_up} up, {n_down} down, "
+                   f"{len(valid) - n_up - n_down} unchanged, mean Δ {valid['delta'].mean():+.3f}"
+                   + (f" over {n_var} variants" if n_var > 1 else ""))  # fmt: skip
 
 
 def ablation_summary(metrics: pd.DataFrame) -> list[str]:
-    """One line per ablation present: per variant, on how many of the metrics the paper ablated
-    it moves the paper's way (with the first such metric's Δ beside the paper's), and its ups,
-    downs and mean Δ over all metrics."""
+    """One line per ablation present: on how many (variant, metric) cells that the paper ablated
+    it moves the paper's way, per variant its Δ on the metric the paper saw move most beside the
+    paper's, and the ups, downs and mean Δ over all cells."""
     d = ablation_deltas(metrics)
     lines = []
     for title, variants in ABLATIONS:

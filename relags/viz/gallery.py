@@ -10,7 +10,7 @@ from __future__ import annotations
 import io
 import logging
 from pathlib import Path
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -20,11 +20,11 @@ from PIL import Image
 from relags.config import RunConfig, from_dict
 from relags.errors import InputError
 from relags.scene import Camera
-from relags.viz.graph_draw import graph_figure, object_graph_figure, top_ancestors
 from relags.viz.levels import ViewRender, cluster_map, level_panel, render_view
 from relags.viz.names import cluster_names
-from relags.viz.overlay import gaussian_mask, overlay_figure, query_overlay
+from relags.viz.overlay import gaussian_mask
 from relags.viz.scene_out import SceneOutput, load_scene_output
+from relags.viz.views import MIN_FRAC, candidate_views, scene_truth, shown_objects
 
 log = logging.getLogger(__name__)
 
@@ -111,58 +111,92 @@ def gt_query_levels(out: SceneOutput) -> dict[str, str]:
 
 
 def default_queries(
-    view: ViewRender, out: SceneOutput, names: dict[tuple[int, int], str], encoder=None, cfg=None
-) -> list[str]:
-    """An object-level and a part-level example query for ``view``.
+    views: Mapping[int, ViewRender], out: SceneOutput, names: dict[tuple[int, int], str], encoder=None, cfg=None,
+    scene_view: int | None = None,
+) -> list[tuple[str, str]]:
+    """``[(kind, query), ...]``: an object-level and a part-level example query.
 
     With ground-truth query levels (:func:`gt_query_levels`) and an encoder: of each kind, the
-    query whose best match scores highest among those whose result covers at least 0.5 % of the
-    view (ties: the first in alphabetical order). Otherwise, from ``names``: the names of the
-    top-level and of the level-1 cluster that cover the most pixels (distinct names). Fewer when
-    the view shows fewer.
+    query whose best match scores highest among those whose result covers at least 0.5 % of one
+    of ``views`` (ties: the first in alphabetical order). Otherwise, from ``names``: the names of
+    the top-level and of the level-1 cluster that cover the most pixels of ``scene_view``
+    (distinct names). Fewer when the views show fewer.
     """
     levels = gt_query_levels(out)
     if levels and encoder is not None:
         picked = []
-        min_px = 0.005 * view.dominant.size
         for kind in ("object", "part"):
             best, best_score = None, -np.inf
             for q in sorted(k for k, v in levels.items() if v == kind):
                 res = run_query(out, q, encoder, None, cfg)
-                seen = gaussian_mask(view.dominant, res.gaussians).sum() >= min_px
+                seen = any(gaussian_mask(v.dominant, res.gaussians).mean() >= MIN_FRAC for v in views.values())
                 if res.matches and seen and res.matches[0].score > best_score:
                     best, best_score = q, res.matches[0].score
             if best is not None:
-                picked.append(best)
+                picked.append((kind, best))
         return picked
-    picked: list[str] = []
-    for lv in (out.n_levels, 1):
+    view = views[scene_view if scene_view is not None else min(views)]
+    picked: list[tuple[str, str]] = []
+    for kind, lv in (("object", out.n_levels), ("part", 1)):
         m = cluster_map(view.dominant, out.labels[lv - 1])
         ids, counts = np.unique(m[m >= 0], return_counts=True)
         for c in ids[np.argsort(-counts, kind="stable")]:
             nm = names.get((lv, int(c)))
-            if nm and nm != "?" and nm not in picked:
-                picked.append(nm)
+            if nm and nm != "?" and nm not in (q for _, q in picked):
+                picked.append((kind, nm))
                 break
     return picked
 
 
-def _busiest_object(out: SceneOutput, part_level: int) -> int | None:
-    e = out.edges
-    if not len(e) or part_level >= out.n_levels:
-        return None
-    e = e[e["level"] == part_level]
-    if not len(e):
-        return None
-    anc = top_ancestors(out.clusters, part_level)
-    objs, counts = np.unique(anc[e["src"].to_numpy(np.int64)], return_counts=True)
-    return int(objs[np.argmax(counts)])
+def default_triplet(out: SceneOutput, names: Mapping[tuple[int, int], str]) -> tuple[str, tuple[int, int] | None] | None:
+    """An example triplet query ``"s|p|o"`` and its GT (subject, object) instance ids.
+
+    From the scene's ScanNet++-style query file (``inputs.gt.scannetpp_queries``): the first query
+    whose subject and object classes differ (else the first). Otherwise the top level's most
+    confident edge whose top predicate is not ``none``, named with ``names`` (no GT ids).
+    """
+    p = ((out.manifest.get("inputs") or {}).get("gt") or {}).get("scannetpp_queries")
+    if p:
+        import pandas as pd
+
+        try:
+            q = pd.read_csv(p)
+            row = next((r for r in q.itertuples() if r.subject != r.object), next(q.itertuples()))
+            return f"{row.subject}|{row.predicate}|{row.object}", (int(row.subject_id), int(row.object_id))
+        except (OSError, ValueError, StopIteration, AttributeError) as e:
+            log.warning("gallery: no triplet from %s: %s", p, e)
+    top = out.n_levels
+    e = out.edges[out.edges["level"] == top] if len(out.edges) else out.edges
+    best = None
+    for r in e.itertuples():
+        preds = [x for x in zip(r.predicates, r.scores) if x[0] != "none"]
+        s, d = names.get((top, int(r.src))), names.get((top, int(r.dst)))
+        if preds and s and d and s != "?" and d != "?" and (best is None or preds[0][1] > best[0]):
+            best = (float(preds[0][1]), f"{s}|{preds[0][0]}|{d}")
+    return (best[1], None) if best else None
+
+
+def _renders(out: SceneOutput, cfg, view: int | None, truth, render_side: int, device: str) -> dict[int, ViewRender]:
+    cams = out.cameras
+    if view is not None and not 0 <= view < len(cams):
+        raise InputError(out.cameras_path, f"view {view} out of range: the scene has {len(cams)} cameras")
+    idx = [view] if view is not None else candidate_views(len(cams), truth, [c.name for c in cams])
+    near = cfg.render.near
+    return {i: render_view(out.scene, scaled_camera(cams[i], render_side), device=device, near=near) for i in idx}
+
+
+def _scene_view(views: Mapping[int, ViewRender], truth, out: SceneOutput) -> tuple[int, str]:
+    """The view showing the most GT objects (or top-level clusters) and a note saying so."""
+    counts = {i: shown_objects(v, truth, out.labels[-1]) for i, v in views.items()}
+    best = max(views, key=lambda i: (counts[i][0], -i))
+    n, what = counts[best]
+    return best, (f"{n} {what}, the most of {len(views)} views tried" if len(views) > 1 else f"{n} {what}")
 
 
 def gallery(
     scene_out_dir: str | Path,
     *,
-    view: int = 0,
+    view: int | None = None,
     queries: Sequence[str] | None = None,
     vocabulary: Sequence[str] | None = None,
     encoder=None,
@@ -170,65 +204,69 @@ def gallery(
     max_width: int = 480,
     render_side: int = 320,
     device: str = "cpu",
+    graph_top_k: int = 2,
 ) -> list[tuple[str, bytes]]:
     """Small PNGs of one scene: levels, example queries and the scene graph.
 
     Args:
         scene_out_dir: a scene output folder (``gaussians.parquet``, ``clusters.parquet``,
             ``edges.parquet``, ``manifest.json`` naming the input PLY and cameras).
-        view: index of the camera to render.
-        queries: query texts (``"s|p|o"`` for a triplet); default (None): an object-level and a
-            part-level query (:func:`default_queries`: from the scene's ground-truth query levels,
-            else named from ``vocabulary``; none when it has neither).
+        view: index of the camera to render; default (None): the levels in the view of
+            :func:`_scene_view` and each query in the view where its selection is largest and
+            most central (:func:`relags.viz.views.placement_score`; a view with GT for it first).
+        queries: query texts (``"s|p|o"`` for a triplet); default (None): an object-level, a
+            part-level (:func:`default_queries`) and a triplet query (:func:`default_triplet`).
         vocabulary: class names used to label clusters (and to pick the default queries).
         encoder, predicate_encoder: text encoders (default: the run's, from its manifest).
         max_width: width of the PNGs in pixels.
-        render_side: the view is rendered with its longer side at most this many pixels.
+        render_side: views are rendered with their longer side at most this many pixels.
         device: rasteriser device.
+        graph_top_k: the graphs draw each node's this many most confident non-``none`` edges.
 
     Returns:
-        ``[(title, png_bytes), ...]``: one per level, one per query, the inter-object graph and,
-        when the scene has intra-object edges, one object's intra-object graph.
+        ``[(title, png_bytes), ...]``: one per level, one per query (prediction outlined, with the
+        GT mask and their IoU beside it where the scene has GT for it), the top-k inter-object
+        graph, one ego graph per queried object and, when the scene has intra-object edges, one
+        object's intra-object graph.
     """
+    from relags.viz.gallery_items import graph_items, query_item
+
     out = load_scene_output(scene_out_dir)
-    cams = out.cameras
-    if not 0 <= view < len(cams):
-        raise InputError(out.cameras_path, f"view {view} out of range: the scene has {len(cams)} cameras")
     cfg = run_config(out)
-    cam = scaled_camera(cams[view], render_side)
-    v = render_view(out.scene, cam, device=device, near=cfg.render.near)
+    truth = scene_truth(out)
+    views = _renders(out, cfg, view, truth, render_side, device)
+    sv, note = _scene_view(views, truth, out)
+    v = views[sv]
     items: list[tuple[str, bytes]] = []
     for lv in range(1, out.n_levels + 1):
         n = int(np.unique(cluster_map(v.dominant, out.labels[lv - 1]))[1:].size) if v.dominant.size else 0
         panel = level_panel(v, out.labels[lv - 1 : lv])
-        items.append((f"level {lv}: {n} clusters in view {cam.name or view}", png_bytes(panel, max_width)))
+        items.append((f"level {lv}: {n} clusters in view {v.name or sv}" + (f" ({note})" if lv == 1 else ""),
+                      png_bytes(panel, max_width)))  # fmt: skip
     names: dict[tuple[int, int], str] = {}
-    if vocabulary is not None:
+    if vocabulary is not None or (queries is None and gt_query_levels(out)):
         from relags.encoders import get_encoder
 
         encoder = encoder or get_encoder(cfg.encoder.text)
+    if vocabulary is not None:
         names = cluster_names(out.features, vocabulary, encoder)
     if queries is None:
-        if gt_query_levels(out):
-            from relags.encoders import get_encoder
-
-            encoder = encoder or get_encoder(cfg.encoder.text)
-        queries = default_queries(v, out, names, encoder, cfg)
-    for q in queries:
-        parsed = parse_query(q)
-        res = run_query(out, parsed, encoder, predicate_encoder, cfg)
-        ov = query_overlay(v, res, out.labels, names)
-        shown = f"<{' | '.join(parsed)}>" if isinstance(parsed, tuple) else repr(parsed)
-        title = f"query {shown} ({res.mode})"
-        items.append((title, png_bytes(overlay_figure(ov, title), max_width)))
-    items.append(("scene graph: objects", png_bytes(graph_figure(out.clusters, out.edges, names=names), max_width)))
-    part = cfg.graph.intra_level
-    obj = _busiest_object(out, part)
-    if obj is not None:
-        fig = object_graph_figure(out.clusters, out.edges, obj, part, names=names)
-        items.append((f"scene graph: parts of object #{obj}", png_bytes(fig, max_width)))
+        todo = default_queries(views, out, names, encoder, cfg, sv)
+        trip = default_triplet(out, names)
+        if trip is not None:
+            todo.append(("triplet", trip))
+    else:
+        levels = gt_query_levels(out)
+        todo = [("triplet", (q, None)) if isinstance(parse_query(q), tuple) else (levels.get(q, ""), q) for q in queries]
+    for kind, q in todo:
+        try:
+            items.append(query_item(out, cfg, kind, q, views, truth, names, encoder, predicate_encoder, device, max_width))
+        except (ValueError, IndexError) as e:  # e.g. an encoder whose size does not match the stored features
+            if queries is not None:
+                raise
+            log.warning("gallery: example query %r skipped: %s", q, " ".join(str(e).split()))
+    items += graph_items(out, cfg, names, max_width, [q for _, q in todo], graph_top_k, encoder, predicate_encoder)
     return items
-
 
 
 def _default_vocabulary() -> tuple[str, ...] | None:
@@ -248,7 +286,7 @@ def gallery_html(title: str, items: Sequence[tuple[str, bytes]]) -> str:
     import html
 
     figs = "".join(
-        f"<figure class='gallery-item'><img alt='{html.escape(t, quote=True)}' "
+        f"<figure class='gallery-item{' wide' if t.startswith('scene graph') else ''}'><img alt='{html.escape(t, quote=True)}' "
         f"src='data:image/png;base64,{base64.b64encode(data).decode()}'>"
         f"<figcaption>{html.escape(t)}</figcaption></figure>"
         for t, data in items
@@ -258,7 +296,8 @@ def gallery_html(title: str, items: Sequence[tuple[str, bytes]]) -> str:
 
 GALLERY_CSS = (
     ".gallery{display:flex;flex-wrap:wrap;gap:8px;align-items:flex-start}"
-    ".gallery-item{margin:0;max-width:480px}.gallery-item figcaption{font-size:12px;color:#444}"
+    ".gallery-item{margin:0;max-width:480px}.gallery-item.wide{max-width:720px}"
+    ".gallery-item figcaption{font-size:12px;color:#444}"
 )
 """CSS for :func:`gallery_html` fragments."""
 

@@ -46,6 +46,7 @@ def draw_graph(
     title: str = "",
     size_in: float = 6.0,
     salt: int = 0,
+    legend: Sequence[str] | None = None,
 ) -> Figure:
     """Draw a directed graph.
 
@@ -58,6 +59,8 @@ def draw_graph(
         title: figure title.
         size_in: figure side in inches.
         salt: palette salt (see :func:`relags.viz.colors.cluster_colors`).
+        legend: text lines listed under the graph (e.g. what numbered edge labels stand for),
+            in two columns when there are more than 8.
 
     Returns:
         The figure: M circles, M node labels, E arrows and E edge labels (see the module gids).
@@ -75,8 +78,17 @@ def draw_graph(
         lo, hi = np.zeros(2), np.ones(2)
     aspect = float(np.clip((hi[1] - lo[1]) / max(hi[0] - lo[0], 1e-12), 0.35, 1.2))
     top = 0.4 if title else 0.1
-    fig = Figure(figsize=(size_in, size_in * aspect + top))
-    ax = fig.add_axes((0.01, 0.01, 0.98, 1.0 - top / fig.get_figheight() - 0.01))
+    legend = list(legend or ())
+    cols = 2 if len(legend) > 8 else 1
+    rows = -(-len(legend) // cols)
+    bottom = 0.17 * rows + (0.1 if rows else 0.0)
+    fig = Figure(figsize=(size_in, size_in * aspect + top + bottom))
+    H = fig.get_figheight()
+    ax = fig.add_axes((0.01, bottom / H + 0.01, 0.98, 1.0 - (top + bottom) / H - 0.01))
+    for i, line in enumerate(legend):
+        col, row = divmod(i, rows)
+        fig.text(0.02 + 0.5 * col, (bottom - 0.17 * (row + 0.8)) / H, line, fontsize=7.5 if cols == 1 else 6.5,
+                 gid=f"legend:{i}")  # fmt: skip
     ax.set_aspect("equal")
     ax.set_axis_off()
     if title:
@@ -106,6 +118,38 @@ def draw_graph(
     return fig
 
 
+def best_relation(predicates: Sequence[str], scores: Sequence[float]) -> tuple[str, float] | None:
+    """The most confident predicate other than ``none`` of one edge, or None.
+
+    >>> best_relation(["none", "left", "on"], [0.9, 0.4, 0.3])
+    ('left', 0.4)
+    """
+    pairs = [(str(p), float(sc)) for p, sc in zip(predicates, scores) if str(p) != "none"]
+    return max(pairs, key=lambda x: x[1]) if pairs else None
+
+
+def top_k_edges(edges: pd.DataFrame, k: int = 2) -> pd.DataFrame:
+    """The edges worth drawing: for every node, its ``k`` most confident edges (in or out, ranked
+    by their best non-``none`` predicate); edges whose predicates are all ``none`` never count.
+
+    Returns:
+        The union of those edges with columns ``predicate`` and ``score`` (the best non-``none``
+        predicate) added, most confident first (ties: by src, dst).
+    """
+    if not len(edges):
+        return edges.assign(predicate=pd.Series(dtype=object), score=pd.Series(dtype=float))
+    best = [best_relation(p, sc) for p, sc in zip(edges["predicates"], edges["scores"])]
+    e = edges.assign(predicate=[b[0] if b else "none" for b in best], score=[b[1] if b else -np.inf for b in best])
+    e = e[[b is not None for b in best]].sort_values(["score", "src", "dst"], ascending=[False, True, True], kind="stable")
+    keep = []
+    rank: dict[int, int] = {}  # edges of each node seen so far, i.e. the rank of the next one
+    for idx, s, d in zip(e.index, e["src"].to_numpy(np.int64), e["dst"].to_numpy(np.int64)):
+        if rank.get(s, 0) < k or rank.get(d, 0) < k:
+            keep.append(idx)
+        rank[s], rank[d] = rank.get(s, 0) + 1, rank.get(d, 0) + (s != d)
+    return e.loc[keep]
+
+
 def _level(clusters: pd.DataFrame, level: int) -> pd.DataFrame:
     return clusters[clusters["level"] == level].sort_values("cluster_id").reset_index(drop=True)
 
@@ -132,6 +176,7 @@ def graph_figure(
     names: Mapping[tuple[int, int], str] | None = None,
     camera: Camera | None = None,
     title: str | None = None,
+    top_k: int | None = None,
 ) -> Figure:
     """The scene graph of one level: one node per cluster, one arrow per edge between them.
 
@@ -145,6 +190,9 @@ def graph_figure(
             without a name).
         camera: lay nodes out at their centres projected into this camera (default: top-down).
         title: figure title (default: a description with the counts).
+        top_k: draw only each node's ``top_k`` most confident non-``none`` edges
+            (:func:`top_k_edges`), numbered, with a legend ``n. src -predicate score-> dst``;
+            None: every edge, labelled in place with its top predicate.
     """
     level = int(clusters["level"].max()) if level is None else int(level)
     lv = _level(clusters, level)
@@ -155,15 +203,46 @@ def graph_figure(
     e = edges[edges["level"] == level] if len(edges) else edges
     keep = np.isin(e["src"].to_numpy(np.int64), nodes) & np.isin(e["dst"].to_numpy(np.int64), nodes) if len(e) else []
     e = e[keep] if len(e) else e
+    if top_k is not None:
+        e = top_k_edges(e, top_k)
     s = e["src"].to_numpy(np.int64) if len(e) else np.zeros(0, np.int64)
     d = e["dst"].to_numpy(np.int64) if len(e) else np.zeros(0, np.int64)
     pos = _layout(centers, camera)
     names = names or {}
     labels = [f"{names[(level, int(n))]} #{n}" if (level, int(n)) in names else f"#{n}" for n in nodes]
-    elabels = [edge_label(p, sc) for p, sc in zip(e["predicates"], e["scores"])] if len(e) else []
+    legend = None
+    if top_k is None:
+        elabels = [edge_label(p, sc) for p, sc in zip(e["predicates"], e["scores"])] if len(e) else []
+    else:
+        elabels = [str(i + 1) for i in range(len(e))]
+        label_of = dict(zip((int(n) for n in nodes), labels))
+        legend = [f"{i + 1}. {label_of[a]} —{p} {sc:.2f}→ {label_of[b]}"
+                  for i, (a, b, p, sc) in enumerate(zip(s, d, e["predicate"], e["score"]))]  # fmt: skip
     if title is None:
-        title = f"level {level}: {len(nodes)} nodes, {len(elabels)} edges"
-    return draw_graph(nodes, labels, pos, s, d, elabels, title=title, salt=0)
+        what = f"top {top_k} non-'none' edges per node: " if top_k is not None else ""
+        title = f"level {level}: {len(nodes)} nodes, {what}{len(elabels)} edges"
+    return draw_graph(nodes, labels, pos, s, d, elabels, title=title, salt=0, legend=legend)
+
+
+def ego_graph_figure(
+    clusters: pd.DataFrame,
+    edges: pd.DataFrame,
+    node: int,
+    names: Mapping[tuple[int, int], str] | None = None,
+    k: int = 8,
+    title: str | None = None,
+) -> Figure:
+    """One top-level object and its ``k`` most confident non-``none`` relations (in and out),
+    numbered with a legend."""
+    level = int(clusters["level"].max())
+    e = edges[edges["level"] == level] if len(edges) else edges
+    if len(e):
+        e = e[(e["src"].to_numpy(np.int64) == node) | (e["dst"].to_numpy(np.int64) == node)]
+        e = top_k_edges(e, k).head(k)
+    ids = {int(node)} | set(e["src"].astype(int)) | set(e["dst"].astype(int)) if len(e) else {int(node)}
+    nm = (names or {}).get((level, int(node)), "")
+    title = title or f"object #{node}{' ' + nm if nm else ''} and its {len(e)} most confident relations"
+    return graph_figure(clusters, e, level, sorted(ids), names, None, title, top_k=k)
 
 
 def object_graph_figure(
@@ -173,6 +252,7 @@ def object_graph_figure(
     part_level: int = 2,
     names: Mapping[tuple[int, int], str] | None = None,
     camera: Camera | None = None,
+    top_k: int | None = None,
 ) -> Figure:
     """One object's intra-object graph: its parts at ``part_level`` and the edges among them.
 
@@ -187,4 +267,4 @@ def object_graph_figure(
     top = int(clusters["level"].max())
     nm = (names or {}).get((top, int(obj)), "")
     title = f"object #{obj}{' ' + nm if nm else ''}: {len(parts)} parts at level {part_level}"
-    return graph_figure(clusters, edges, part_level, parts, names, camera, title)
+    return graph_figure(clusters, edges, part_level, parts, names, camera, title, top_k)

@@ -128,3 +128,56 @@ def overlay_figure(ov: QueryOverlay, title: str = "", width_in: float = 4.0, max
         fig.text(0.02, (text_h - 0.1 - 0.18 * (i + 0.5)) / fig.get_figheight(), line, fontsize=7, family="monospace",
                  gid=f"match:{i}")  # fmt: skip
     return fig
+
+
+GT_RGB = (40, 200, 80)
+"""Outline colour of a ground-truth mask."""
+
+
+def outline(mask: Bool[np.ndarray, "H W"], width: int = 2) -> Bool[np.ndarray, "H W"]:
+    """(H, W) bool: the pixels of ``mask`` within ``width`` pixels of its border (4-neighbours;
+    the image border counts as outside).
+
+    >>> m = np.zeros((5, 5), bool); m[1:4, 1:4] = True
+    >>> int(outline(m, 1).sum())
+    8
+    """
+    inner = np.asarray(mask, bool)
+    for _ in range(width):
+        p = np.pad(inner, 1, constant_values=False)
+        inner = inner & p[:-2, 1:-1] & p[2:, 1:-1] & p[1:-1, :-2] & p[1:-1, 2:]
+    return np.asarray(mask, bool) & ~inner
+
+
+def outlined(rgb: np.ndarray, masks: Sequence[np.ndarray], colors: Sequence[Sequence[int]], alpha: float = 0.3) -> np.ndarray:
+    """``rgb`` with each mask lightly tinted (``alpha``) and outlined in solid colour, so the
+    picture under the selection stays visible."""
+    out = rgb
+    for m, c in zip(masks, colors):
+        out = tint(out, m, c, alpha)
+    out = out.copy()
+    for m, c in zip(masks, colors):
+        out[outline(m)] = np.asarray(c, np.uint8)
+    return out
+
+
+def panels_figure(images: Sequence[np.ndarray], captions: Sequence[str], title: str, lines: Sequence[str],
+                  width_in: float = 4.8, max_lines: int = 6) -> Figure:  # fmt: skip
+    """Images side by side (each captioned), the title above and text lines underneath."""
+    h, w = images[0].shape[:2]
+    n = len(images)
+    lines = list(lines[:max_lines]) + ([f"... {len(lines) - max_lines} more"] if len(lines) > max_lines else [])
+    img_h = width_in / n * h / w
+    top, cap, text_h = (0.42 if title else 0.05), 0.22, 0.16 * len(lines) + 0.1
+    fig = Figure(figsize=(width_in, top + img_h + cap + text_h))
+    H = fig.get_figheight()
+    for i, (img, c) in enumerate(zip(images, captions)):
+        ax = fig.add_axes((i / n + 0.005, (text_h + cap) / H, 1 / n - 0.01, img_h / H))
+        ax.imshow(img, interpolation="nearest")
+        ax.set_axis_off()
+        fig.text((i + 0.5) / n, (text_h + cap - 0.04) / H, c, ha="center", va="top", fontsize=7.5, gid=f"caption:{i}")
+    if title:
+        fig.text(0.5, 1 - 0.06 / H, title, ha="center", va="top", fontsize=9, wrap=True)
+    for i, line in enumerate(lines):
+        fig.text(0.02, (text_h - 0.1 - 0.16 * (i + 0.4)) / H, line, fontsize=7, family="monospace", gid=f"match:{i}")
+    return fig

@@ -73,3 +73,16 @@ def separate_loop(init: np.ndarray, min_dist: float, iterations: int) -> np.ndar
             break
         pos = [[p[0] + mv[0], p[1] + mv[1]] for p, mv in zip(pos, moves)]
     return np.array([[p[0] * span + lo[0], p[1] * span + lo[1]] for p in pos])
+
+
+def top_k_edges_loop(src, dst, best_scores, k):
+    """Reference for ``relags.viz.graph_draw.top_k_edges``: for each node, sort the edges touching it
+    (score descending, then src, dst) and take the first k; return the union as a set of edge
+    positions. ``best_scores[i]`` is None for an edge whose predicates are all 'none'."""
+    nodes = set(src) | set(dst)
+    keep = set()
+    for n in nodes:
+        mine = [i for i in range(len(src)) if (src[i] == n or dst[i] == n) and best_scores[i] is not None]
+        mine.sort(key=lambda i: (-best_scores[i], src[i], dst[i]))
+        keep |= set(mine[:k])
+    return keep

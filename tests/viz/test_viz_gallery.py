@@ -31,24 +31,26 @@ def test_gallery_has_one_view_per_level_the_queries_and_both_graphs(scene_out):
                     predicate_encoder=FakePredicateEncoder(), max_width=300)  # fmt: skip
     titles = [t for t, _ in items]
     assert titles == [
-        "level 1: 12 clusters in view v0",
+        "level 1: 12 clusters in view v0 (3 top-level clusters, the most of 2 views tried)",
         "level 2: 6 clusters in view v0",
         "level 3: 3 clusters in view v0",
-        "query 'box' (tree)",
-        "query 'box top' (tree)",
-        "query <box | left | ball> (triplet)",
-        "scene graph: objects",
+        "query 'box' (tree) in view v0",
+        "query 'box top' (tree) in view v0",
+        "triplet query <box | left | ball> (triplet) in view v0",
+        "scene graph: objects, top 2 edges per node",
+        "scene graph around object #0 box (query 'box')",  # 'box top' and the triplet's subject: the same object
         "scene graph: parts of object #0",
     ]
-    for _, data in items:
-        assert _png(data).width <= 300
+    for t, data in items:
+        assert _png(data).width <= (450 if t.startswith("scene graph") else 300)
     assert _png(items[0][1]).size == (2 * 96 + 4, 64)  # RGB | level, rendered at the camera's size
 
 
 def test_gallery_picks_an_object_and_a_part_query_from_the_vocabulary(scene_out):
     items = gallery(scene_out, vocabulary=VOCAB, encoder=FakeEncoder(), predicate_encoder=FakePredicateEncoder())
-    queries = [t for t, _ in items if t.startswith("query")]
-    assert len(queries) == 2 and all(q.endswith("(tree)") for q in queries)
+    queries = [t for t, _ in items if " query " in t]
+    assert [q.split(" query")[0] for q in queries] == ["object", "part", "triplet"]
+    assert queries[-1].startswith("triplet query <box | left | ball>")  # the most confident top-level edge
 
 
 def test_gallery_takes_the_best_scoring_visible_ground_truth_queries(tmp_path, monkeypatch):
@@ -57,14 +59,14 @@ def test_gallery_takes_the_best_scoring_visible_ground_truth_queries(tmp_path, m
     monkeypatch.setattr(relags.encoders, "get_encoder", lambda name="minilm": FakeEncoder())
     levels = {"cone": "object", "box": "object", "ball": "object", "top": "part", "bottom": "part"}
     out = write_scene_output(tmp_path, query_levels=levels)
-    queries = [t for t, _ in gallery(out) if t.startswith("query")]
-    assert queries == ["query 'ball' (tree)", "query 'bottom' (tree)"]  # score ties: the first name in order
+    queries = [t for t, _ in gallery(out) if " query " in t]
+    assert queries == ["object query 'ball' (tree) in view v0", "part query 'bottom' (tree) in view v0"]  # ties: first name
 
 
 def test_gallery_without_vocabulary_or_queries_shows_levels_and_graphs(scene_out):
     titles = [t for t, _ in gallery(scene_out, view=1, render_side=48)]
-    assert titles[0] == "level 1: 12 clusters in view v1" and not any(t.startswith("query") for t in titles)
-    assert titles[-2:] == ["scene graph: objects", "scene graph: parts of object #0"]
+    assert titles[0] == "level 1: 12 clusters in view v1 (3 top-level clusters)" and not any("query" in t for t in titles)
+    assert titles[-2:] == ["scene graph: objects, top 2 edges per node", "scene graph: parts of object #0"]
 
 
 def test_gallery_renders_at_most_render_side_pixels():

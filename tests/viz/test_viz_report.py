@@ -67,7 +67,7 @@ def test_report_html_contains_every_gallery_image(run_dir):
         from relags.datasets.vocab import classes160
 
         want[scene] = gallery(run_dir.parents[1] / "synthetic" / scene, vocabulary=classes160())
-    gallery_imgs = [(alt, data) for alt, data in p.imgs if alt.startswith(("level", "query", "scene graph"))]
+    gallery_imgs = [(alt, data) for alt, data in p.imgs if alt.startswith(("level", "query", "object query", "part query", "triplet query", "scene graph"))]
     assert [alt for alt, _ in gallery_imgs] == [t for s in ("kitchen", "office") for t, _ in want[s]]
     for (_, got), (_, exp) in zip(gallery_imgs, [i for s in ("kitchen", "office") for i in want[s]]):
         assert got == exp  # the very PNG bytes gallery() makes
@@ -86,8 +86,10 @@ def test_a_scene_run_only_as_a_variant_shows_that_variants_outputs(tmp_path, mon
     assert p.h3 == ["s"]
     # every cluster is named "box": one example query (the part query needs a second name)
     assert [alt for alt, _ in p.imgs] == [
-        "level 1: 12 clusters in view v0", "level 2: 6 clusters in view v0", "level 3: 3 clusters in view v0",
-        "query 'box' (tree)", "scene graph: objects", "scene graph: parts of object #0",
+        "level 1: 12 clusters in view v0 (3 top-level clusters, the most of 2 views tried)",
+        "level 2: 6 clusters in view v0", "level 3: 3 clusters in view v0",
+        "object query 'box' (tree) in view v0", "scene graph: objects, top 2 edges per node",
+        "scene graph around object #0 box (query 'box')", "scene graph: parts of object #0",
     ]  # fmt: skip
 
 
