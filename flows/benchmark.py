@@ -508,6 +508,14 @@ def run_plan(
         echo: ``echo(line)`` for status lines (the Dask dashboard address); logging when None.
         export: also write each scene's annotations (the annotate flow).
     """
+    from flows.logs import run_log
+
+    with run_log(plan.run_dir):  # every record of the run lands in <run>/relags.log, whatever the console shows
+        return _run_plan(plan, workers, address, slurm, in_process, force, show_progress, echo, export)
+
+
+def _run_plan(plan, workers, address, slurm, in_process, force, show_progress, echo, export) -> RunSummary:
+    from flows.logs import is_quiet, quiet_console
     from flows.progress import StageProgress
     from flows.runner import dask_cluster, ensure_api_server, prefect_environment, task_runner, warm_workers
 
@@ -521,6 +529,8 @@ def run_plan(
     gpu = any(s.config_obj().render.device.startswith("cuda") for s in plan.specs)
     with dask_cluster(workers, address, slurm, gpu=gpu) as info:
         _quiet()
+        if is_quiet():
+            quiet_console()  # Prefect may have put its own console handler on the root logger
         say(f"Dask dashboard: {info.dashboard or 'n/a'} (scheduler {info.address}, {info.workers or '?'} workers)")
         if info.kind == "local":
             cfgs = [s.config_obj() for s in plan.specs]

@@ -10,6 +10,7 @@ import importlib
 import logging
 import pkgutil
 import sys
+from typing import Optional
 
 import typer
 
@@ -33,12 +34,30 @@ def _register_all() -> None:
             module.register(app)
 
 
+@app.callback()
+def _console(
+    verbose: bool = typer.Option(False, "-v", "--verbose", help="Show other libraries' INFO logs and progress bars too."),
+    log_level: Optional[str] = typer.Option(None, "--log-level", help="Console log level for every library (DEBUG, INFO, WARNING...)."),
+) -> None:
+    """ReLaGS batch system: hierarchical language Gaussian scenes, 3D scene graphs, benchmarks."""
+    from flows.logs import setup_console
+
+    try:
+        setup_console(verbose, log_level)
+    except ValueError as e:
+        from relags.errors import ConfigError
+
+        raise ConfigError(None, f"--log-level: {e}") from None
+
+
 _register_all()
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the exit code."""
-    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    from flows.logs import FORMAT
+
+    logging.basicConfig(level=logging.WARNING, format=FORMAT)  # the --verbose callback refines it
     try:
         rc = app(args=argv, standalone_mode=False)
         if isinstance(rc, int) and rc:  # click returns (not raises) typer.Exit(code) without standalone mode

@@ -90,7 +90,7 @@ def write_report(run_dir: str | Path) -> Path:
     with atomic_write(run_dir / "benchmark.md", "w") as fh:
         fh.write("\n".join(md) + "\n")
     out = run_dir / "benchmark.html"
-    html = _html(info, head, sections, pngs, summary)
+    html = _html(info, head, sections, pngs, summary, run_dir)
     with atomic_write(out, "w") as fh:
         fh.write(html)
     return out
@@ -123,7 +123,7 @@ def _marks(table_html: str) -> str:
     return table_html.replace(" ✓)", " <b class='ok'>✓</b>)").replace(" ✗)", " <b class='bad'>✗</b>)")
 
 
-def _html(info: dict, head: list[str], sections, pngs, summary: list[str] = ()) -> str:
+def _html(info: dict, head: list[str], sections, pngs, summary: list[str] = (), run_dir: Path | None = None) -> str:
     title = f"Benchmark report: {info.get('dataset', '')} ({info.get('run_id', '')})"
     css = (
         "body{font-family:system-ui,sans-serif;margin:2em;max-width:1200px}"
@@ -147,6 +147,6 @@ def _html(info: dict, head: list[str], sections, pngs, summary: list[str] = ()) 
         if data:
             b64 = base64.b64encode(data).decode()
             parts.append(f"<h2>{html.escape(name.capitalize())}</h2><img alt='{name}' src='data:image/png;base64,{b64}'>")
-    parts.append(run_gallery_html(info))
+    parts.append(run_gallery_html(info, pages_dir=run_dir / "scenes") if run_dir is not None else run_gallery_html(info))
     parts.append("</body></html>")
     return "\n".join(parts)

@@ -205,6 +205,7 @@ def gallery(
     render_side: int = 320,
     device: str = "cpu",
     graph_top_k: int = 2,
+    collect: dict | None = None,
 ) -> list[tuple[str, bytes]]:
     """Small PNGs of one scene: levels, example queries and the scene graph.
 
@@ -222,6 +223,9 @@ def gallery(
         render_side: views are rendered with their longer side at most this many pixels.
         device: rasteriser device.
         graph_top_k: the graphs draw each node's this many most confident non-``none`` edges.
+        collect: when given, filled with what the interactive scene page reuses: ``out``,
+            ``view`` (the scene view), ``queries`` ([(label, Gaussians, object Gaussians)]),
+            ``names``, ``vocabulary`` and ``encoder``.
 
     Returns:
         ``[(title, png_bytes), ...]``: one per level, one per query (prediction outlined, with the
@@ -258,14 +262,18 @@ def gallery(
     else:
         levels = gt_query_levels(out)
         todo = [("triplet", (q, None)) if isinstance(parse_query(q), tuple) else (levels.get(q, ""), q) for q in queries]
+    picked: list = []
     for kind, q in todo:
         try:
-            items.append(query_item(out, cfg, kind, q, views, truth, names, encoder, predicate_encoder, device, max_width))
+            items.append(query_item(out, cfg, kind, q, views, truth, names, encoder, predicate_encoder, device,
+                                    max_width, collect=picked))  # fmt: skip
         except (ValueError, IndexError) as e:  # e.g. an encoder whose size does not match the stored features
             if queries is not None:
                 raise
             log.warning("gallery: example query %r skipped: %s", q, " ".join(str(e).split()))
     items += graph_items(out, cfg, names, max_width, [q for _, q in todo], graph_top_k, encoder, predicate_encoder)
+    if collect is not None:
+        collect.update(out=out, view=sv, queries=picked, names=names, vocabulary=vocabulary, encoder=encoder)
     return items
 
 
@@ -279,9 +287,9 @@ def _default_vocabulary() -> tuple[str, ...] | None:
         return None
 
 
-def gallery_html(title: str, items: Sequence[tuple[str, bytes]]) -> str:
-    """One scene's gallery as an HTML fragment: an ``<h3>`` and one ``<figure>`` per image, the
-    PNGs embedded as base64 data URIs (the page stays a single file)."""
+def gallery_html(title: str, items: Sequence[tuple[str, bytes]], links: str = "") -> str:
+    """One scene's gallery as an HTML fragment: an ``<h3>``, ``links`` (HTML) and one ``<figure>``
+    per image, the PNGs embedded as base64 data URIs (the page stays a single file)."""
     import base64
     import html
 
@@ -291,7 +299,7 @@ def gallery_html(title: str, items: Sequence[tuple[str, bytes]]) -> str:
         f"<figcaption>{html.escape(t)}</figcaption></figure>"
         for t, data in items
     )
-    return f"<h3>{html.escape(title)}</h3><div class='gallery'>{figs}</div>"
+    return f"<h3>{html.escape(title)}</h3>{links}<div class='gallery'>{figs}</div>"
 
 
 GALLERY_CSS = (
@@ -309,7 +317,8 @@ def _scene_folders(out: Path, dataset: str, scene: str, info: dict) -> list[Path
     return folders
 
 
-def run_gallery_html(info: dict, max_scenes: int = 2, vocabulary: Sequence[str] | None = None, **kwargs) -> str:
+def run_gallery_html(info: dict, max_scenes: int = 2, vocabulary: Sequence[str] | None = None,
+                     pages_dir: str | Path | None = None, **kwargs) -> str:  # fmt: skip
     """The gallery section of a benchmark report, from its ``run.json`` contents.
 
     Scene outputs are looked up at ``<info["out"]>/<info["dataset"]>/<scene>`` (the default
@@ -322,6 +331,9 @@ def run_gallery_html(info: dict, max_scenes: int = 2, vocabulary: Sequence[str] 
         info: the run's ``run.json`` (keys ``out``, ``dataset``, ``scenes``).
         max_scenes: most scenes shown.
         vocabulary: class names (default: the 160 3DSSG classes, when available).
+        pages_dir: also write each shown scene's interactive page and full graph there
+            (:func:`relags.viz.scene_files.write_scene_files`) and link them, relative to the
+            folder above (the run folder).
         **kwargs: passed to :func:`gallery`.
 
     Returns:
@@ -339,7 +351,14 @@ def run_gallery_html(info: dict, max_scenes: int = 2, vocabulary: Sequence[str] 
         if folder is None:
             continue
         try:
-            parts.append(gallery_html(scene, gallery(folder, vocabulary=vocabulary, **kwargs)))
+            got: dict = {}
+            items = gallery(folder, vocabulary=vocabulary, collect=got, **kwargs)
+            links = ""
+            if pages_dir is not None:
+                from relags.viz.scene_files import write_scene_files
+
+                links = write_scene_files(Path(pages_dir), scene, got)
+            parts.append(gallery_html(scene, items, links))
         except Exception as e:  # noqa: BLE001 - a picture must never sink the report
             log.warning("gallery of %s skipped: %s", folder, " ".join(str(e).split()) or type(e).__name__)
     return f"<h2>Gallery</h2>{''.join(parts)}" if parts else ""

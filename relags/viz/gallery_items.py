@@ -50,9 +50,10 @@ def _truth_masks(truth, view: ViewRender, query, gt_ids) -> tuple[np.ndarray, np
 
 
 def query_item(out, cfg, kind: str, q, views, truth, names, encoder, predicate_encoder, device: str,
-               max_width: int, with_title: bool = False) -> tuple[str, bytes]:  # fmt: skip
+               max_width: int, with_title: bool = False, collect: list | None = None) -> tuple[str, bytes]:  # fmt: skip
     """One query's panel: ``(title, png)``; ``q`` is a text or ``(text "s|p|o", GT ids or None)``.
-    The title is drawn into the PNG only ``with_title`` (the gallery's caption says it)."""
+    The title is drawn into the PNG only ``with_title`` (the gallery's caption says it).
+    ``collect`` gets ``(label, selected Gaussians, triplet object Gaussians)`` appended."""
     from relags.eval.masks import mask_iou
     from relags.viz.gallery import parse_query, png_bytes, run_query, scaled_camera
     from relags.viz.overlay import gaussian_mask
@@ -60,6 +61,9 @@ def query_item(out, cfg, kind: str, q, views, truth, names, encoder, predicate_e
     text, gt_ids = q if isinstance(q, tuple) else (q, None)
     parsed = parse_query(text)
     res = run_query(out, parsed, encoder, predicate_encoder, cfg)
+    if collect is not None:
+        objs = cluster_members(out.labels, res.objects) if res.objects else np.zeros(0, np.int64)
+        collect.append((f"{kind + ' ' if kind else ''}'{text}'", res.gaussians, objs))
     sel = {i: gaussian_mask(v.dominant, res.gaussians) for i, v in views.items()}
     with_gt = {i for i, v in views.items() if _truth_masks(truth, v, parsed, gt_ids) is not None}
     i = _pick_view(views, sel, with_gt)

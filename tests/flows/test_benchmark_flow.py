@@ -69,12 +69,28 @@ def test_a_bad_scene_lands_in_failures_the_rest_complete_and_the_cli_exits_non_z
     assert p.returncode == 1, p.stderr[-3000:]
     assert "1 of 2 scene runs failed" in p.stderr
     assert "Dask dashboard: http" in p.stdout
+    _assert_only_our_lines(p.stdout, p.stderr)
+    log = (out / "runs" / "cli" / "relags.log").read_text()
+    assert "distributed" in log or "flows." in log  # the records the console hides are in the run folder
     f = A.read_artifact(out / "runs" / "cli", "failures")
     assert f[["scene", "stage", "error"]].values.tolist() == [["scene_bad", "load", "PlyError"]]
     assert "point_cloud.ply" in f["reason"][0] and "\n" not in f["reason"][0]
     m = A.read_artifact(out / "runs" / "cli", "metrics")
     assert set(m["scene"]) == {"scene_000"}
     assert (out / "runs" / "cli" / "benchmark.html").is_file()
+
+
+OUR_STDOUT = ("Dask dashboard: ", "report: ", "run folder: ")
+OUR_STDERR = ("relags: ", "WARNING relags.", "WARNING flows.", "ERROR relags.", "ERROR flows.")
+
+
+def _assert_only_our_lines(stdout: str, stderr: str) -> None:
+    """The quiet console: our status lines, the summary, failures and the report path; no line
+    from Prefect, Dask or transformers (their logs and progress bars)."""
+    for line in stdout.splitlines():
+        assert line.startswith(OUR_STDOUT) or " scene runs complete, " in line, f"foreign stdout line: {line!r}"
+    for line in stderr.replace("\r", "\n").splitlines():
+        assert not line.strip() or line.startswith(OUR_STDERR), f"foreign stderr line: {line!r}"
 
 
 def _worker_running_a_task(address: str, timeout: float = 120.0) -> tuple[int, str]:
