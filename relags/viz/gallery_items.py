@@ -65,7 +65,7 @@ def query_item(out, cfg, kind: str, q, views, truth, names, encoder, predicate_e
         objs = cluster_members(out.labels, res.objects) if res.objects else np.zeros(0, np.int64)
         collect.append((f"{kind + ' ' if kind else ''}'{text}'", res.gaussians, objs))
     sel = {i: gaussian_mask(v.dominant, res.gaussians) for i, v in views.items()}
-    with_gt = {i for i, v in views.items() if _truth_masks(truth, v, parsed, gt_ids) is not None}
+    with_gt = {i for i, v in views.items() if (g := _truth_masks(truth, v, parsed, gt_ids)) is not None and g[0].any()}
     i = _pick_view(views, sel, with_gt)
     v = views[i]
     cam = scaled_camera(out.cameras[i], max(v.rgb.shape[:2]))

@@ -92,20 +92,31 @@ def shown_objects(view: ViewRender, truth: SceneTruth, top_labels: np.ndarray) -
     return _count(cluster_map(view.dominant, top_labels), min_px), "top-level clusters"
 
 
+FILL = 0.25
+"""The share of a view a shown selection should cover: larger is no better (it hides the context)."""
+
+
 def placement_score(mask: np.ndarray) -> float:
-    """How well a view shows a selection: its area fraction times (1 − the distance of its
-    centroid from the image centre, over the half diagonal); 0 for an empty mask.
+    """How well a view shows a selection: a size term (its area fraction up to :data:`FILL`, then
+    falling again, so a view filled by the selection loses), times (1 − the distance of its
+    centroid from the image centre over the half diagonal), times (1 − the share of the four image
+    borders it touches, over 2); 0 for an empty mask.
 
     >>> m = np.zeros((10, 10), bool); m[3:7, 3:7] = True
     >>> round(placement_score(m), 3)
     0.16
+    >>> placement_score(np.ones((10, 10), bool)) < placement_score(m)
+    True
     """
     if not mask.any():
         return 0.0
     h, w = mask.shape
     ys, xs = np.nonzero(mask)
+    frac = float(mask.mean())
+    size = frac if frac <= FILL else max(0.0, FILL - (frac - FILL) * FILL / (1.0 - FILL))
     d = np.hypot(ys.mean() + 0.5 - h / 2, xs.mean() + 0.5 - w / 2) / (0.5 * np.hypot(h, w))
-    return float(mask.mean() * max(0.0, 1.0 - d))
+    touch = int(ys.min() == 0) + int(ys.max() == h - 1) + int(xs.min() == 0) + int(xs.max() == w - 1)
+    return float(size * max(0.0, 1.0 - d) * (1.0 - touch / 8.0))
 
 
 def gt_mask(truth: SceneTruth, view_name: str, category: str, shape: tuple[int, int]) -> np.ndarray | None:

@@ -33,6 +33,7 @@ class Browser:
 
     def __enter__(self) -> "Browser":
         self.profile.mkdir(parents=True, exist_ok=True)
+        (self.profile / "DevToolsActivePort").unlink(missing_ok=True)  # a reused profile's stale port
         cmd = [chromium_path(), *CHROMIUM_FLAGS, f"--user-data-dir={self.profile}", "about:blank"]
         self.proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         port_file = self.profile / "DevToolsActivePort"
@@ -132,12 +133,14 @@ class Page:
             self.call("Input.dispatchMouseEvent", type=kind, x=x, y=y, button="left", clickCount=1)
 
     def screenshot(self, path: Path, full_page: bool = False) -> Path:
-        params = {"format": "png"}
-        if full_page:
+        if full_page:  # a window as tall as the page, then one plain capture
             size = self.call("Page.getLayoutMetrics")["cssContentSize"]
-            params.update(captureBeyondViewport=True, clip={"x": 0, "y": 0, "width": size["width"],
-                                                            "height": size["height"], "scale": 1})  # fmt: skip
-        Path(path).write_bytes(base64.b64decode(self.call("Page.captureScreenshot", **params)["data"]))
+            self.call("Emulation.setDeviceMetricsOverride", width=1280, height=int(size["height"]) + 1,
+                      deviceScaleFactor=1, mobile=False)  # fmt: skip
+        data = self.call("Page.captureScreenshot", format="png")["data"]
+        if full_page:
+            self.call("Emulation.clearDeviceMetricsOverride")
+        Path(path).write_bytes(base64.b64decode(data))
         return Path(path)
 
     def close(self) -> None:
