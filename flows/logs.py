@@ -16,6 +16,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import sys
 from pathlib import Path
 from typing import Iterator
 
@@ -40,7 +41,9 @@ class OwnRecords(logging.Filter):
 
 
 def _is_console(h: logging.Handler) -> bool:
-    return isinstance(h, logging.StreamHandler) and not isinstance(h, logging.FileHandler)
+    """A handler writing to the terminal (not a file, not e.g. pytest's in-memory capture)."""
+    std = (sys.stderr, sys.stdout, sys.__stderr__, sys.__stdout__)
+    return isinstance(h, logging.StreamHandler) and not isinstance(h, logging.FileHandler) and h.stream in std
 
 
 def setup_console(verbose: bool = False, level: str | None = None) -> bool:
@@ -60,8 +63,10 @@ def setup_console(verbose: bool = False, level: str | None = None) -> bool:
         if not isinstance(lv, int):
             raise ValueError(f"unknown log level {level!r}")
         root.setLevel(lv)
+        for h in root.handlers:  # the console keeps this level while run_log lowers the root's
+            if _is_console(h):
+                h.setLevel(lv)
         return False
-    root.setLevel(logging.INFO)  # records reach the run log; the console filter keeps ours only
     for k, v in QUIET_ENV.items():
         os.environ.setdefault(k, v)
     quiet_console()
@@ -91,9 +96,12 @@ def run_log(run_dir: str | Path, name: str = "relags.log") -> Iterator[Path]:
     h.setLevel(logging.INFO)
     h.setFormatter(logging.Formatter("%(asctime)s " + FORMAT))
     root = logging.getLogger()
+    level = root.level
+    root.setLevel(min(level, logging.INFO) if level else logging.INFO)  # INFO reaches the file; consoles filter
     root.addHandler(h)
     try:
         yield path
     finally:
         root.removeHandler(h)
+        root.setLevel(level)
         h.close()
