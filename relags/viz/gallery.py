@@ -193,6 +193,29 @@ def _scene_view(views: Mapping[int, ViewRender], truth, out: SceneOutput) -> tup
     return best, (f"{n} {what}, the most of {len(views)} views tried" if len(views) > 1 else f"{n} {what}")
 
 
+def _level_items(out: SceneOutput, v: ViewRender, sv: int, note: str, max_width: int) -> list[tuple[str, bytes]]:
+    items = []
+    for lv in range(1, out.n_levels + 1):
+        n = int(np.unique(cluster_map(v.dominant, out.labels[lv - 1]))[1:].size) if v.dominant.size else 0
+        panel = level_panel(v, out.labels[lv - 1 : lv])
+        items.append((f"level {lv}: {n} clusters in view {v.name or sv}" + (f" ({note})" if lv == 1 else ""),
+                      png_bytes(panel, max_width)))  # fmt: skip
+    return items
+
+
+def _queries_todo(out, views, names, encoder, cfg, sv, queries) -> list[tuple[str, object]]:
+    """``[(kind, query)]``: the given queries (kind from the GT levels; triplets as (text, None)),
+    or the defaults: object, part and triplet."""
+    if queries is not None:
+        levels = gt_query_levels(out)
+        return [("triplet", (q, None)) if isinstance(parse_query(q), tuple) else (levels.get(q, ""), q) for q in queries]
+    todo: list = default_queries(views, out, names, encoder, cfg, sv)
+    trip = default_triplet(out, names)
+    if trip is not None:
+        todo.append(("triplet", trip))
+    return todo
+
+
 def gallery(
     scene_out_dir: str | Path,
     *,
@@ -241,12 +264,7 @@ def gallery(
     views = _renders(out, cfg, view, truth, render_side, device)
     sv, note = _scene_view(views, truth, out)
     v = views[sv]
-    items: list[tuple[str, bytes]] = []
-    for lv in range(1, out.n_levels + 1):
-        n = int(np.unique(cluster_map(v.dominant, out.labels[lv - 1]))[1:].size) if v.dominant.size else 0
-        panel = level_panel(v, out.labels[lv - 1 : lv])
-        items.append((f"level {lv}: {n} clusters in view {v.name or sv}" + (f" ({note})" if lv == 1 else ""),
-                      png_bytes(panel, max_width)))  # fmt: skip
+    items = _level_items(out, v, sv, note, max_width)
     names: dict[tuple[int, int], str] = {}
     if vocabulary is not None or (queries is None and gt_query_levels(out)):
         from relags.encoders import get_encoder
@@ -254,14 +272,7 @@ def gallery(
         encoder = encoder or get_encoder(cfg.encoder.text)
     if vocabulary is not None:
         names = cluster_names(out.features, vocabulary, encoder)
-    if queries is None:
-        todo = default_queries(views, out, names, encoder, cfg, sv)
-        trip = default_triplet(out, names)
-        if trip is not None:
-            todo.append(("triplet", trip))
-    else:
-        levels = gt_query_levels(out)
-        todo = [("triplet", (q, None)) if isinstance(parse_query(q), tuple) else (levels.get(q, ""), q) for q in queries]
+    todo = _queries_todo(out, views, names, encoder, cfg, sv, queries)
     picked: list = []
     for kind, q in todo:
         try:
