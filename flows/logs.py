@@ -27,6 +27,10 @@ QUIET_ENV = {
     "HF_HUB_DISABLE_PROGRESS_BARS": "1",  # transformers' and huggingface_hub's tqdm bars ("Loading weights")
     "TRANSFORMERS_VERBOSITY": "error",
     "TOKENIZERS_PARALLELISM": "false",  # its fork warning
+    # Prefect's own console handler (its logging.yml, overridable by PREFECT_LOGGING_<PATH>): off in
+    # the Dask workers too, whose stderr is ours; task-run records still reach Prefect's API (the UI),
+    # a failed scene is reported by us (one line and failures.parquet)
+    "PREFECT_LOGGING_HANDLERS_CONSOLE_LEVEL": "CRITICAL",
 }
 """Environment set when the console is quiet (before the libraries import; workers inherit it)."""
 
