@@ -134,6 +134,39 @@ class QueryConfig:
 
 
 @dataclass(frozen=True)
+class PreprocessConfig:
+    """Images -> LangSplat language features: SAM masks at 4 levels, mask NMS, OpenCLIP crops
+    (LangSplat's preprocess.py; docs/preprocess.md). Only read by ``relags preprocess`` and the
+    preprocess stage (scenes without language_features/)."""
+
+    sam_model: str = F("vit_h", "SAM architecture: vit_h (LangSplat), vit_l or vit_b.")
+    sam_checkpoint: str = F("", "Local SAM checkpoint file (e.g. sam_vit_h_4b8939.pth); nothing is downloaded.")
+    clip_model: str = F("ViT-B-16", "OpenCLIP model name (LangSplat: ViT-B-16, laion2b_s34b_b88k).")
+    clip_checkpoint: str = F("", "Local open_clip checkpoint file of clip_model (open_clip_pytorch_model.bin).")
+    device: str = F("cpu", "torch device for SAM and CLIP: 'cpu' or 'cuda' (CLIP in fp16 on cuda, as LangSplat).")
+    resolution: int = F(-1, "-1: images taller than 1080 px are scaled to 1080 px high (LangSplat); else the width in px.")
+    points_per_side: int = F(32, "SAM point grid per side (LangSplat 32).")
+    points_per_batch: int = F(64, "SAM points decoded at once (memory only; results do not depend on it).")
+    pred_iou_thresh: float = F(0.7, "SAM: keep masks with predicted IoU > this (LangSplat 0.7).")
+    stability_score_thresh: float = F(0.85, "SAM: keep masks with stability score >= this (LangSplat 0.85).")
+    stability_score_offset: float = F(1.0, "SAM: logit offset of the stability score.")
+    box_nms_thresh: float = F(0.7, "SAM: box NMS IoU within a crop (LangSplat 0.7).")
+    crop_n_layers: int = F(1, "SAM: crop layers (LangSplat 1: the image plus 4 crops).")
+    crop_nms_thresh: float = F(0.7, "SAM: box NMS IoU across crops.")
+    crop_overlap_ratio: float = F(512 / 1500, "SAM: crop overlap.")
+    crop_n_points_downscale_factor: int = F(1, "SAM: point grid downscale per crop layer (LangSplat 1).")
+    min_mask_region_area: int = F(100, "SAM: holes and islands under this many px are removed (LangSplat 100).")
+    nms_iou: float = F(0.8, "Mask NMS: drop masks whose IoU with a better one is > this (LangSplat 0.8).")
+    nms_score: float = F(0.7, "Mask NMS: keep masks with stability x predicted IoU > this (LangSplat 0.7).")
+    nms_inner: float = F(0.5, "Mask NMS: inner-containment threshold (LangSplat 0.5).")
+    clip_batch: int = F(64, "Crops encoded at once by CLIP.")
+    random_weights: bool = F(False, "TESTING ONLY: seeded random SAM and CLIP weights instead of checkpoints (features are meaningless).")
+    sam_image_size: int = F(1024, "SAM input size (1024 for real checkpoints; smaller only with random_weights).")
+    clip_image_size: int = F(224, "CLIP input size (224 for real checkpoints; smaller only with random_weights).")
+    seed: int = F(42, "Seed of the random weights (LangSplat seeds 42).")
+
+
+@dataclass(frozen=True)
 class RunConfig:
     """Everything a scene run needs. ``relags --set stage.field=value`` overrides one field."""
 
@@ -145,6 +178,7 @@ class RunConfig:
     graph: GraphConfig = field(default_factory=GraphConfig)
     llm: LLMConfig = field(default_factory=LLMConfig)
     query: QueryConfig = field(default_factory=QueryConfig)
+    preprocess: PreprocessConfig = field(default_factory=PreprocessConfig)
 
 
 def to_dict(cfg: Any) -> dict[str, Any]:

@@ -49,7 +49,50 @@ def test_mismatched_levels_are_refused():
         assemble_view([m, m[:0], m[:0], m[:0]], [np.zeros((1, 3))] + [np.zeros((0, 3))] * 3, "v")
 
 
-def test_writer_reproduces_the_synthetic_feature_files_bit_for_bit(tmp_path, monkeypatch):
+def _check_views(seen, folder, tmp_path):
+    for name, maps, counts, feats in seen:
+        masks = [np.stack([lab == k for k in range(n)]) if n else np.zeros((0, *lab.shape), bool) for lab, n in zip(maps, counts)]
+        rows = np.split(feats, np.cumsum(counts)[:-1])
+        sp, fp = write_view(tmp_path / "mine", assemble_view(masks, rows, image_stem(f"{name}.png")))
+        assert sp.read_bytes() == (folder / f"{name}_s.npy").read_bytes()
+        assert fp.read_bytes() == (folder / f"{name}_f.npy").read_bytes()
+
+
+def test_writer_reproduces_the_synthetic_generators_files_bit_for_bit(tmp_path):
+    """The generator's own steps (make_masks, features, write_language_features) on planted id maps."""
+    from relags.datasets._synth_masks import MaskDefects, features, make_masks
+    from relags.io.language import write_language_features
+
+    rng = np.random.default_rng(11)
+    h, w = 60, 80
+    ids = np.full((3, h, w), -1, np.int64)
+    names = {"object": {}, "part": {}, "subpart": {}, "part_object": {}, "subpart_part": {}}
+    for o in range(4):  # objects of 2 parts of 2 subparts each
+        y0, x0 = 5 + 25 * (o // 2), 5 + 38 * (o % 2)
+        ids[0, y0 : y0 + 22, x0 : x0 + 34] = o + 1
+        names["object"][o + 1] = f"obj{o}"
+        for p in range(2):
+            pid = 2 * o + p
+            ids[1, y0 : y0 + 22, x0 + 17 * p : x0 + 17 * p + 17] = pid
+            names["part"][pid], names["part_object"][pid] = f"part{pid}", o + 1
+            for q in range(2):
+                sid = 2 * pid + q
+                ids[2, y0 + 11 * q : y0 + 11 * q + 11, x0 + 17 * p : x0 + 17 * p + 17] = sid
+                names["subpart"][sid], names["subpart_part"][sid] = f"sub{sid}", pid
+    texts = [*names["object"].values(), *names["part"].values(), *names["subpart"].values(), "object"]
+    table = {t: v / np.linalg.norm(v) for t, v in zip(texts, rng.normal(size=(len(texts), 16)).astype(np.float32))}
+    seen = []
+    for v in range(3):
+        vm = make_masks(ids, names, rng, MaskDefects(split_prob=0.3, merge_prob=0.2))
+        view = features(table, 16, vm.texts, vm.maps, vm.counts, rng, 0.35, f"view{v}")
+        write_language_features(tmp_path / "synth", view)
+        seen.append((f"view{v}", vm.maps, list(vm.counts), view.features))
+    assert all(c[0] > 0 and c[3] > 0 for _, _, c, _ in seen)
+    _check_views(seen, tmp_path / "synth", tmp_path)
+
+
+@pytest.mark.slow
+def test_writer_reproduces_a_generated_synthetic_scenes_files_bit_for_bit(tmp_path, monkeypatch):
     """Given the generator's per-level masks and feature rows, as if SAM and CLIP had made them."""
     from relags.datasets import synthetic
 
@@ -64,10 +107,4 @@ def test_writer_reproduces_the_synthetic_feature_files_bit_for_bit(tmp_path, mon
     monkeypatch.setattr(synthetic, "features", spy)
     scene = synthetic.generate_scene(tmp_path / "syn", "s0", 3, 0, synthetic.SynthConfig(size="tiny"))
     assert len(seen) >= 4
-    for name, maps, counts, feats in seen:
-        masks = [np.stack([lab == k for k in range(n)]) if n else np.zeros((0, *lab.shape), bool) for lab, n in zip(maps, counts)]
-        rows = np.split(feats, np.cumsum(counts)[:-1])
-        sp, fp = write_view(tmp_path / "mine", assemble_view(masks, rows, image_stem(f"{name}.png")))
-        lf = scene / "source" / "language_features"
-        assert sp.read_bytes() == (lf / f"{name}_s.npy").read_bytes()
-        assert fp.read_bytes() == (lf / f"{name}_f.npy").read_bytes()
+    _check_views(seen, scene / "source" / "language_features", tmp_path)
