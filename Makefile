@@ -14,12 +14,13 @@ export NUMBA_CACHE_DIR := $(CURDIR)/.cache/numba
 
 setup: $(STAMP)
 
-$(STAMP): requirements.txt pyproject.toml
+$(STAMP): requirements.txt requirements-nodeps.txt pyproject.toml
 	@if ! ldconfig -p 2>/dev/null | grep -q libusb-1.0.so.0; then \
 	  (apt-get update -qq && apt-get install -y -qq libusb-1.0-0) || echo "warning: could not install libusb-1.0-0 (open3d needs it)"; fi
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/pip install -q torch==2.13.0
 	$(BIN)/pip install -q -r requirements.txt
+	$(BIN)/pip install -q --no-deps -r requirements-nodeps.txt
 	$(BIN)/python -c "import pycut_pursuit, grid_graph" 2>/dev/null || \
 	  $(BIN)/pip install -q --no-build-isolation --no-binary pycut-pursuit,pygrid-graph --no-deps \
 	    pycut-pursuit==0.1.3 pygrid-graph==0.0.3

@@ -303,7 +303,10 @@ def run_in_process(plan: BenchmarkPlan, force: bool = False, progress=None, expo
 def _run_in_process(plan: BenchmarkPlan, force: bool, progress, export: bool) -> RunSummary:
     from relags.pipeline import export_annotations
 
+    from flows.preprocess import preprocess_missing
+
     t0 = time.perf_counter()
+    plan = preprocess_missing(plan, submit=False)  # the preprocess stage: scenes without language_features/
     records, failures = [], list(plan.failures)
     for spec in plan.specs:
         ctx = spec.context()
@@ -409,8 +412,10 @@ def plan_segments(plan: BenchmarkPlan, export: bool = False) -> tuple[dict[int, 
 def _benchmark_body(plan: BenchmarkPlan, force: bool, progress, export: bool = False) -> tuple[list, list]:
     from prefect.futures import as_completed
 
+    from flows.preprocess import preprocess_missing
     from flows.scene_flow import submit_scene
 
+    plan = preprocess_missing(plan, submit=True)  # the preprocess stage: images fan out on the workers first
     parts, waits = plan_segments(plan, export)
     chains: dict[int, list] = {}
     for i, spec in enumerate(plan.specs):

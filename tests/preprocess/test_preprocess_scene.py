@@ -114,8 +114,9 @@ def test_preprocess_writes_langsplats_layout_deterministically_and_resumes(tmp_p
 def test_sam_architectures_equal_the_packages_registry():
     import importlib
 
-    from relags.preprocess.sam import build_sam
+    from relags.preprocess.sam import build_sam, sam_modules
 
+    sam_modules()  # the package without its torchvision-importing __init__ where need be
     reg = importlib.import_module("segment_anything.build_sam")
     ours, theirs = build_sam("vit_b", 1024).state_dict(), reg.build_sam_vit_b(None).state_dict()
     assert {k: v.shape for k, v in ours.items()} == {k: v.shape for k, v in theirs.items()}
