@@ -12,7 +12,7 @@
 2. Parts per image on this machine's CPU with randomly initialised models of the real architectures
    (SAM encoder, SAM mask decoding incl. its filters, mask NMS, CLIP): the weights are random, so the
    mask counts are arbitrary; the SAM figures are per crop / per point batch and are also scaled to
-   LangSplat's settings (32x32 points, 1 crop layer = 5 crops). CLIP is timed on 100 crops.
+   LangSplat's settings (32x32 points, 1 crop layer = 5 crops). CLIP is timed per crop.
    The GPU path was not measured (no device lent to this task).
 Peak memory: the process's high-water mark per part (relags.pipeline.PeakMemory).
 """
@@ -111,12 +111,12 @@ def bench_parts(args) -> None:
             keep = mask_nms(masks, scores)
         nms = time.perf_counter() - t
     print(f"  mask NMS      {nms:8.2f} s for 4 levels of 200 masks; peak RSS {mem_nms.peak_mb:.0f} MiB")
-    crops = mask_crops(image, masks[keep][:100] if len(keep) >= 100 else masks[:100])
+    crops = mask_crops(image, masks[: args.clip_crops])
     with PeakMemory() as mem_clip:
         t = time.perf_counter()
-        encode_crops(clip, crops)
-        c = time.perf_counter() - t
-    print(f"  CLIP ViT-B-16 {c:8.2f} s per 100 crops at 224 px; peak RSS {mem_clip.peak_mb:.0f} MiB")
+        encode_crops(clip, crops, batch=args.clip_crops)
+        c = (time.perf_counter() - t) / len(crops)
+    print(f"  CLIP ViT-B-16 {c:8.3f} s per crop at 224 px (timed on {len(crops)}; x200 masks: {200 * c:8.1f} s); peak RSS {mem_clip.peak_mb:.0f} MiB")
     print("  GPU path: not measured (no device lent to this task)")
 
 
@@ -130,6 +130,7 @@ def main() -> None:
     ap.add_argument("--sam", default="vit_b", help="SAM architecture for the parts (vit_b, vit_l, vit_h)")
     ap.add_argument("--points", type=int, default=8, help="points per side for the parts run")
     ap.add_argument("--crop-layers", type=int, default=0, help="crop layers for the parts run")
+    ap.add_argument("--clip-crops", type=int, default=16, help="crops CLIP is timed on")
     ap.add_argument("--no-parts", action="store_true", help="only the NMS comparison")
     args = ap.parse_args()
     bench_nms([int(k) for k in args.masks.split(",")], args.height, args.width, args.full_loop, args.sample)

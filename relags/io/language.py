@@ -110,6 +110,18 @@ def list_feature_names(folder: str | Path) -> list[str]:
     return sorted(p.name[: -len("_s.npy")] for p in folder.glob("*_s.npy"))
 
 
+def langsplat_stem(folder: Path, name: str) -> str:
+    """``name``, or LangSplat's stem ``name.split('.')[0]`` when only that one's files exist.
+
+    LangSplat names the files by the image name up to its FIRST dot (``frame-000000.color.jpg`` ->
+    ``frame-000000_s.npy``), while camera names keep every dot but the extension's.
+    """
+    if "." not in name or feature_paths(folder, name)[0].is_file():
+        return name
+    stem = name.split(".")[0]
+    return stem if feature_paths(folder, stem)[0].is_file() else name
+
+
 def read_language_features(
     folder: str | Path, names: Sequence[str] | None = None, sizes: Sequence[tuple[int, int]] | None = None
 ) -> LanguageFeatures:
@@ -130,7 +142,7 @@ def read_language_features(
     folder = Path(folder)
     if not folder.is_dir():
         raise FeatureError(folder, "language_features folder does not exist")
-    names = list_feature_names(folder) if names is None else [str(n) for n in names]
+    names = list_feature_names(folder) if names is None else [langsplat_stem(folder, str(n)) for n in names]
     if sizes is not None:
         sizes = [(int(h), int(w)) for h, w in sizes]
         if len(sizes) != len(names):
