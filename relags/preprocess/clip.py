@@ -66,7 +66,10 @@ def load_clip(name: str = "ViT-B-16", checkpoint: str = "", device: str = "cpu",
     if not random_weights:
         path = Path(checkpoint) if checkpoint else None
         if path is None or not path.is_file():
-            raise InputError(path, f"no OpenCLIP {name} checkpoint: put its open_clip_pytorch_model.bin (laion2b_s34b_b88k) on this machine and set preprocess.clip_checkpoint to its path")  # fmt: skip
+            raise InputError(
+                path, f"no OpenCLIP {name} checkpoint: put its open_clip_pytorch_model.bin (laion2b_s34b_b88k) "
+                "on this machine and set preprocess.clip_checkpoint to its path",
+            )
     oc = import_open_clip()
     torch.manual_seed(seed)
     extra = {} if image_size == 224 else {"force_image_size": image_size}

@@ -36,7 +36,8 @@ def sam_modules():
         import segment_anything  # noqa: F401
     except ModuleNotFoundError as e:
         if e.name == "segment_anything":
-            raise InputError(None, "the segment-anything package is not installed (pip install --no-deps segment-anything==1.0)") from None  # fmt: skip
+            msg = "the segment-anything package is not installed (pip install --no-deps segment-anything==1.0)"
+            raise InputError(None, msg) from None
         _bare_package()
     except (ImportError, RuntimeError, OSError):  # a torchvision that cannot load its operators
         _bare_package()
@@ -95,7 +96,8 @@ def load_sam(variant: str = "vit_h", checkpoint: str = "", device: str = "cpu", 
         path = Path(checkpoint) if checkpoint else None
         if path is None or not path.is_file():
             name = VARIANTS.get(variant, (None,) * 5)[4] or f"sam_{variant}.pth"
-            raise InputError(path, f"no SAM {variant} checkpoint: put {name} on this machine and set preprocess.sam_checkpoint to its path")  # fmt: skip
+            msg = f"no SAM {variant} checkpoint: put {name} on this machine and set preprocess.sam_checkpoint to its path"
+            raise InputError(path, msg)
     torch.manual_seed(seed)
     sam = build_sam(variant, image_size)
     if not random_weights:

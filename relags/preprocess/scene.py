@@ -68,7 +68,8 @@ def load_models(cfg: PreprocessConfig) -> Models:
     from relags.preprocess.clip import load_clip
     from relags.preprocess.sam import load_sam
 
-    names = ("sam_model", "sam_checkpoint", "sam_image_size", "clip_model", "clip_checkpoint", "clip_image_size", "device", "random_weights", "seed")
+    names = ("sam_model", "sam_checkpoint", "sam_image_size", "clip_model", "clip_checkpoint", "clip_image_size",
+             "device", "random_weights", "seed")  # fmt: skip
     key = json.dumps([getattr(cfg, n) for n in names])
     if key not in _MODELS:
         sam = load_sam(cfg.sam_model, cfg.sam_checkpoint, cfg.device, cfg.random_weights, cfg.sam_image_size, cfg.seed)
@@ -184,7 +185,8 @@ def list_images(folder: str | Path) -> list[Path]:
     for p in files:
         stem = image_stem(p.name)
         if stem in seen:
-            raise InputError(p, f"has the same feature stem {stem!r} as {seen[stem].name} (LangSplat keeps the name up to its first dot)")  # fmt: skip
+            why = f"has the same feature stem {stem!r} as {seen[stem].name} (LangSplat keeps the name up to its first dot)"
+            raise InputError(p, why)
         seen[stem] = p
     return files
 

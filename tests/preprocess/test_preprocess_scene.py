@@ -141,8 +141,37 @@ def test_a_scene_of_images_ply_and_cameras_goes_through_preprocess_then_process(
     shutil.copy(src.ply, scene / "point_cloud.ply")
     assert main(["preprocess", str(scene), *_sets()]) == 0
     assert sorted(p.name for p in (scene / "language_features").glob("*_s.npy")) == [f"{c['img_name']}_s.npy" for c in cams]
-    assert main(["process", str(scene), "--out", str(tmp_path / "out")]) == 0
+    # load, prune, hierarchy and lift read the features back; the shipped GNN was trained on 384-d
+    # MiniLM features and refuses CLIP's 512-d ones by design (README: other features need train-gnn)
+    rc = main(["process", str(scene), "--out", str(tmp_path / "out")])
+    man = json.loads((tmp_path / "out" / "manifest.json").read_text())
+    assert [s for s in ("load", "prune", "hierarchy", "lift") if man["stages"][s]["status"] == "done"] == ["load", "prune", "hierarchy", "lift"]
+    assert rc == 2 and "expects 384-d node features but got 512-d" in man["stages"]["graph"]["reason"]
     import pandas as pd
 
     clusters = pd.read_parquet(tmp_path / "out" / "clusters.parquet")
-    assert len(clusters) and len(clusters["feature"].iloc[0]) == 512
+    assert len(clusters) and len(clusters["feature"].iloc[0]) == 512 and (clusters["n_views"] > 0).any()
+
+
+@pytest.mark.slow
+def test_checkpoints_saved_from_the_architectures_load_back_through_the_real_paths(tmp_path):
+    """The checkpoint code paths (not random_weights) on state dicts of the real architectures."""
+    import torch
+
+    from relags.preprocess._sam_predict import encode_image
+    from relags.preprocess.clip import encode_crops, load_clip
+    from relags.preprocess.sam import load_sam
+
+    sam = load_sam("vit_b", random_weights=True, image_size=1024, seed=1)
+    torch.save(sam.state_dict(), tmp_path / "sam_vit_b.pth")
+    again = load_sam("vit_b", str(tmp_path / "sam_vit_b.pth"))
+    img = np.random.default_rng(0).integers(0, 255, (40, 60, 3)).astype(np.uint8)
+    with torch.no_grad():
+        assert torch.equal(encode_image(sam, img).features, encode_image(again, img).features)
+    with pytest.raises(InputError, match="not a SAM vit_l checkpoint"):
+        load_sam("vit_l", str(tmp_path / "sam_vit_b.pth"))
+    clip = load_clip(random_weights=True, seed=1)
+    torch.save(clip.model.state_dict(), tmp_path / "open_clip_pytorch_model.bin")
+    back = load_clip(checkpoint=str(tmp_path / "open_clip_pytorch_model.bin"))
+    crops = np.random.default_rng(1).integers(0, 255, (2, 224, 224, 3)).astype(np.uint8)
+    np.testing.assert_array_equal(encode_crops(clip, crops), encode_crops(back, crops))
