@@ -94,7 +94,10 @@ def bench_parts(args) -> None:
     image = (rng.random((h, w, 3)) * 255).astype(np.uint8)
     timer: dict[str, float] = defaultdict(float)
     with PeakMemory() as mem_sam:
+        cpu, wall = time.process_time(), time.perf_counter()
         levels = generate_levels(sam, image, cfg, timer)
+        cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
+    print(f"  SAM total     {wall:8.2f} s wall, {cpu:8.2f} s CPU of this process (wall >> CPU / threads: a loaded machine)")
     n_crops = 1 + (4 if args.crop_layers else 0)  # the image, plus 4 crops in layer 1
     batches = -(-args.points**2 // 64) * n_crops
     full = -(-32**2 // 64) * 5
