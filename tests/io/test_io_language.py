@@ -53,8 +53,7 @@ def test_names_default_to_every_view_in_the_folder_sorted(tmp_path):
 def test_camera_names_with_dots_find_langsplats_first_dot_stems(tmp_path):
     """3RScan's frame-000000.color.jpg: the camera is 'frame-000000.color', LangSplat wrote 'frame-000000_s.npy'."""
     write_language_features(tmp_path, planted_view("frame-000000", seed=1))
-    write_language_features(tmp_path, planted_view("a.b", seed=2))  # an exact name still wins
-    write_language_features(tmp_path, planted_view("a", seed=3))
+    write_language_features(tmp_path, planted_view("a.b", seed=2))  # only the full name's files: taken as named
     lf = read_language_features(tmp_path, ["frame-000000.color", "a.b"])
-    assert [v.name for v in lf] == ["frame-000000", "a.b"]
+    assert [v.name for v in lf] == ["frame-000000.color", "a.b"]  # views keep the camera names
     np.testing.assert_array_equal(lf[0].seg, planted_view("frame-000000", seed=1).seg)

@@ -93,13 +93,13 @@ def test_maps_that_are_not_the_cameras_picture_are_refused_when_the_inputs_load(
     d = tmp_path / "language_features"
     for i, c in enumerate(cams):
         hw = (48, 48) if i == 2 else (96, 128)  # view 2 cropped square: no resampling makes it the camera's
-        _save_langsplat(d, c.name, planted_view(c.name, *hw, d=16))
+        _save_langsplat(d, c.name, planted_view(c.name, *hw, d=384))
     inputs = SceneInputs(SceneRef("x", "s", tmp_path), ply, tmp_path / "cameras.json", d)
     ctx = P.make_context(inputs, RunConfig())
     with pytest.raises(FeatureError, match=r"view_002_s\.npy: maps are 48x48 \(HxW\) but the camera image is 48x64: not the same picture") as e:
         P.run_stage(ctx, "load")  # at load, before prune renders any view
     assert "prune" not in ctx.memo and "\n" not in str(e.value)
-    _save_langsplat(d, cams[2].name, planted_view(cams[2].name, 24, 32, d=16))  # half size: fine
+    _save_langsplat(d, cams[2].name, planted_view(cams[2].name, 24, 32, d=384))  # half size: fine
     P.run_stage(P.make_context(inputs, RunConfig()), "load")
 
 

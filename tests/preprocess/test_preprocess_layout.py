@@ -30,9 +30,9 @@ def test_later_masks_paint_over_earlier_ones_and_levels_are_offset(tmp_path):
     b = np.zeros((1, h, w), bool)
     b[0, 4:, 4:] = True
     empty = np.zeros((0, h, w), bool)
-    rows = [np.eye(3, dtype=np.float32)[:2], np.zeros((0, 3), np.float32), np.ones((1, 3), np.float32), np.zeros((0, 3), np.float32)]
+    rows = [np.eye(4, dtype=np.float32)[:2], np.zeros((0, 4), np.float32), np.ones((1, 4), np.float32), np.zeros((0, 4), np.float32)]  # 4-d: 3-d rows read as the autoencoder's
     view = assemble_view([a, empty, b, empty], rows, "v")
-    assert view.seg.shape == (4, h, w) and view.features.shape == (3, 3)
+    assert view.seg.shape == (4, h, w) and view.features.shape == (3, 4)
     assert view.seg[0, 0, 0] == 1 and view.seg[0, 5, 0] == 0 and view.seg[0, 5, 7] == -1
     assert (view.seg[1] == -1).all() and (view.seg[3] == -1).all()
     assert set(np.unique(view.seg[2]).tolist()) == {-1, 2}  # offset by the 2 default masks
