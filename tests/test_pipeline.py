@@ -137,7 +137,7 @@ def test_peak_memory_covers_an_allocation_made_inside_the_block():
 
 def test_the_prune_stage_rasterises_with_the_runs_render_near(tiny):
     """``render`` is in the prune stage's key, so ``render.near`` must reach the rasteriser: with
-    ``near`` past half the Gaussians' nearest view depth, those get no weight in any view."""
+    ``near`` past a share of the Gaussians' farthest view depth, those get no weight in any view."""
     from dataclasses import replace
 
     from relags.render import max_contribution
@@ -145,8 +145,8 @@ def test_the_prune_stage_rasterises_with_the_runs_render_near(tiny):
     ctx0 = P.make_context(tiny, RunConfig(), None, stages=("load", "prune"))
     P.run_stage(ctx0, "load")
     scene, cams = ctx0.scene(), ctx0.cameras()
-    depth = np.min([scene.means @ c.R[2] + c.t[2] for c in cams], axis=0)  # nearest view depth per centre
-    near = float(np.quantile(depth, 0.5))
+    depth = np.max([scene.means @ c.R[2] + c.t[2] for c in cams], axis=0)  # farthest view depth per centre
+    near = max(0.3, float(np.quantile(depth, 0.3)))
     cfg = RunConfig()
     cfg = replace(cfg, render=replace(cfg.render, near=near))
     ctx = P.make_context(tiny, cfg, None, stages=("load", "prune"))

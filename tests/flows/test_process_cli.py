@@ -82,8 +82,8 @@ def test_process_prunes_with_the_render_near_given_by_set(tiny_root, tmp_path):
 
     inputs = synthetic.load_inputs(synthetic.list_scenes(tiny_root)[0])
     scene, cams = read_gaussians(inputs.ply), read_cameras(inputs.cameras)
-    depth = np.min([scene.means @ c.R[2] + c.t[2] for c in cams], axis=0)
-    near = round(float(np.quantile(depth, 0.2)), 3)  # culls a fifth of the centres in every view
+    depth = np.max([scene.means @ c.R[2] + c.t[2] for c in cams], axis=0)  # culled in every view when <= near
+    near = round(max(0.3, float(np.quantile(depth, 0.2))), 3)  # culls a fifth of the centres in every view
     out = tmp_path / "scene_000"
     from flows.cli import main
 
