@@ -275,7 +275,7 @@ def test_a_single_object_has_no_inter_object_edges_and_explains_its_undefined_re
     assert not (e["level"] == 3).any()
     assert r.value("3dssg", "object_recall", 5) == 1.0 and r.value("scannet_19", "miou") == 1.0
     nan = undefined(r)
-    assert set(nan) == {("3dssg", "predicate_recall"), ("3dssg", "triplet_recall")}
+    assert set(nan) == {("3dssg", "predicate_recall"), ("3dssg", "triplet_recall"), ("3dssg", "triplet_recall_all_edges")}
     assert nan[("3dssg", "predicate_recall")] == "fewer than two GT objects: no object pairs"
 
 
@@ -314,7 +314,7 @@ def test_evaluation_with_no_match_gives_zero_recall_not_nan(base, tmp_path):
     val = {(t, a, k): v for t, a, k, v in zip(m["task"], m["metric"], m["k"].fillna(-1), m["value"])}
     assert val[("3dssg", "matched_fraction", -1)] == 0.0
     assert val[("3dssg", "object_recall", 5)] == 0.0 and val[("3dssg", "object_recall", 10)] == 0.0
-    assert val[("3dssg", "triplet_recall", 1)] == 0.0
+    assert val[("3dssg", "triplet_recall", 1)] == 0.0 and val[("3dssg", "triplet_recall_all_edges", 1)] == 0.0
     assert not m["value"].isna().any() and nonfinite(tmp_path / "out") == {}
 
 
@@ -333,7 +333,8 @@ def test_ten_thousand_gaussians_at_one_point_make_one_cluster_per_level_and_an_e
     assert (kept == n) if prune == "false" else (0 < kept < n)
     assert c["n_gaussians"].tolist() == [kept] * 3
     np.testing.assert_allclose(np.stack(c["centroid"]), np.tile(CENTERS[0], (3, 1)), atol=1e-6)
-    assert set(undefined(r)) == {("3dssg", "predicate_recall"), ("3dssg", "triplet_recall")}  # one GT object
+    one_gt_object = {("3dssg", "predicate_recall"), ("3dssg", "triplet_recall"), ("3dssg", "triplet_recall_all_edges")}
+    assert set(undefined(r)) == one_gt_object
 
 
 def test_knn_over_two_hundred_thousand_identical_points_is_fast_and_lowest_index_first():

@@ -12,9 +12,14 @@
   without that edge), the top-level edge between the clusters' top-level ancestors, if these
   differ (ours: the protocol matches over all levels but the inter-object graph lives at the top
   level; thin GT objects such as walls often match a fine cluster best). NaN row otherwise.
-- Triplets: candidates = every predicted edge × the 26 predicates; GT triplets = annotated
-  non-``none`` (subject, predicate, object), placed on their predicted edge (several GT pairs on
-  one edge merge their predicate sets) or on a NaN row when the pair has no predicted edge.
+- Dense triplets (the paper's Triplet Recall@p%): candidates = the top-level edges (the dense
+  inter-object graph, OBB gap < 5 m) × all predicates (scored over all 27, ``none`` dropped after
+  the softmax); a GT triplet lands on the top-level edge between the top-level ancestors of its
+  two objects' matched clusters (several GT pairs on one edge merge their predicate sets), or on
+  a NaN row (a miss) when those ancestors coincide or are not joined by an edge.
+- Triplets over all edges (our earlier variant, ``triplet_recall_all_edges``): candidates = every
+  predicted edge of every level × the 26 predicates; GT triplets placed on their predicted edge as
+  for the pair scores, or on a NaN row when the pair has no predicted edge.
 """
 
 from __future__ import annotations
@@ -34,6 +39,8 @@ class SSGScores:
     pair_distance: np.ndarray
     triplet_scores: np.ndarray
     triplet_gt: list
+    dense_scores: np.ndarray
+    dense_gt: list
     matched_fraction: float
 
 
@@ -65,6 +72,15 @@ def _edge_row(edge_row: dict, parents, la: int, ca: int, lb: int, cb: int) -> in
     top = len(parents) + 1
     ta, tb = _ancestor(parents, la, ca), _ancestor(parents, lb, cb)
     return edge_row.get((top, ta, tb)) if ta != tb else None
+
+
+def _dense_row(dense_row: dict, parents, m, ia: int, ib: int) -> int | None:
+    """Row of the top-level edge between the top-level ancestors of GT objects ia, ib (None if none)."""
+    if not (m.matched[ia] and m.matched[ib]):
+        return None
+    ta = _ancestor(parents, int(m.level[ia]), int(m.cluster[ia]))
+    tb = _ancestor(parents, int(m.level[ib]), int(m.cluster[ib]))
+    return dense_row.get((ta, tb)) if ta != tb else None
 
 
 def ssg_scores(gt, outputs, feats, edges: pd.DataFrame, cls_emb, pred_emb, none_distance: float) -> SSGScores:
@@ -106,6 +122,10 @@ def ssg_scores(gt, outputs, feats, edges: pd.DataFrame, cls_emb, pred_emb, none_
     pair_scores, pair_gt, pair_dist = [], [], []
     trip_gt = [set() for _ in range(len(edges))]
     trip_extra = []
+    top = len(parents) + 1
+    dense_rows = np.flatnonzero(edges["level"].to_numpy() == top) if len(edges) else np.zeros(0, np.int64)
+    dense_row = {(int(edges["src"].iat[r]), int(edges["dst"].iat[r])): i for i, r in enumerate(dense_rows)}
+    dense_gt, dense_extra = [set() for _ in dense_rows], []
     for a in ids:
         for b in ids:
             if a == b:
@@ -125,8 +145,14 @@ def ssg_scores(gt, outputs, feats, edges: pd.DataFrame, cls_emb, pred_emb, none_
                     trip_gt[row] |= real
                 else:
                     trip_extra.append(real)
+                d = _dense_row(dense_row, parents, m, ia, ib)
+                if d is not None:
+                    dense_gt[d] |= real
+                else:
+                    dense_extra.append(real)
     P = pred_u.shape[0]
     trip_scores = np.vstack([edge_scores.reshape(-1, P), np.full((len(trip_extra), P), np.nan)])
+    dense_scores = np.vstack([edge_scores.reshape(-1, P)[dense_rows], np.full((len(dense_extra), P), np.nan)])
     return SSGScores(
         object_scores=obj_scores,
         object_gt=objs["class_index"].to_numpy(np.int64),
@@ -135,5 +161,7 @@ def ssg_scores(gt, outputs, feats, edges: pd.DataFrame, cls_emb, pred_emb, none_
         pair_distance=np.asarray(pair_dist, np.float64),
         triplet_scores=trip_scores,
         triplet_gt=trip_gt + trip_extra,
+        dense_scores=dense_scores,
+        dense_gt=dense_gt + dense_extra,
         matched_fraction=float(m.matched.mean()) if len(ids) else float("nan"),
     )

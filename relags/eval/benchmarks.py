@@ -73,7 +73,7 @@ def eval_3dssg(inputs: SceneInputs, outputs, cfg: RunConfig) -> list[dict]:
     from relags.datasets.threedssg import load_3dssg_gt
     from relags.datasets.vocab import classes160, predicates
     from relags.eval._ssg import ssg_scores
-    from relags.eval.recall import object_recall, predicate_recall, triplet_recall
+    from relags.eval.recall import dense_triplet_recall, object_recall, predicate_recall, triplet_recall
 
     y = dataset_yaml("3dssg")
     gt = load_3dssg_gt(inputs)
@@ -88,8 +88,11 @@ def eval_3dssg(inputs: SceneInputs, outputs, cfg: RunConfig) -> list[dict]:
         predicate_recall(s.pair_scores, s.pair_gt, s.pair_distance, y["predicate_ks"], 0, float(y["none_distance"])),
         "fewer than two GT objects: no object pairs" if len(s.pair_gt) == 0 else "no GT (pair, predicate) to rank",
     )  # fmt: skip
+    no_rel = "no GT relationship between the scene's GT objects"
+    dense = dense_triplet_recall(s.dense_scores, s.dense_gt, y["triplet_percents"], none_index=0)
+    rows += _rows("3dssg", "triplet_recall", dense, no_rel)  # the paper's protocol
     trip = triplet_recall(s.triplet_scores, s.triplet_gt, y["triplet_percents"], none_index=0)
-    rows += _rows("3dssg", "triplet_recall", trip, "no GT relationship between the scene's GT objects")
+    rows += _rows("3dssg", "triplet_recall_all_edges", trip, no_rel)  # raw cosine, every edge of every level
     rows.append(_row("3dssg", "matched_fraction", s.matched_fraction, no_obj))
     return rows
 

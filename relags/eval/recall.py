@@ -9,8 +9,15 @@ Protocol (the paper's 3DSSG evaluation on the RIO10 subset; Open3DSG's ``none`` 
   points are more than ``none_distance`` (0.5 m) apart counts as a hit whatever the scores
   (Open3DSG: such pairs are never candidates, so "no relation" is trivially right).
   Per scan: the fraction of (edge, predicate) pairs.
-- Triplet Recall@p% (p = 1, 5): all (edge, predicate) candidates of the scan ranked together by
-  score; the fraction of GT triplets whose rank is within the top ``ceil(p/100 · #candidates)``.
+- Triplet Recall@p% (p = 1, 5), the paper's protocol (supplement, "Triplet Recall@p%" and
+  "Evaluation under Dense Graph Construction"; :func:`dense_triplet_recall`): the candidates are
+  the object pairs of the dense graph (the top-level edges, OBB gap < 5 m); each pair's cosine
+  scores over ALL predicates (``none`` included) become a distribution by a per-edge softmax at
+  temperature :data:`TRIPLET_TEMPERATURE`; the ``none`` column is then dropped and every (pair,
+  predicate) triplet is ranked globally by probability; the fraction of GT triplets whose rank
+  is within the top ``ceil(p/100 · #candidates)``. :func:`triplet_recall` is the ranking step on
+  any score table; ranked on raw cosines over every edge of every level it is our earlier
+  variant, reported beside it as ``triplet_recall_all_edges``.
 - Over scans: :func:`scan_mean` (NaN-mean: a scan without any GT item contributes nothing).
 
 Ties follow :mod:`relags.eval._rank` (pessimistic by default: rank = #{scores >= own score}).
@@ -153,6 +160,68 @@ def triplet_recall(
     gt_rank = ranks[e_idx, remap[p_idx]]
     n = int(np.isfinite(sub).sum())  # NaN rows (GT triplets without a predicted edge) are not candidates
     return {p: float(np.mean(gt_rank <= max(1, math.ceil(p / 100.0 * n)))) for p in percents}
+
+
+TRIPLET_TEMPERATURE = 0.07
+"""Softmax temperature of the per-edge predicate distribution in :func:`dense_triplet_recall`.
+
+The temperature of the multi-positive InfoNCE loss the GNN is trained with (ALGORITHMS.md §5):
+the network learns ``softmax(cos / 0.07)`` over the vocabulary as its predicate distribution, so
+the same softmax turns its cosines into the per-edge probabilities the paper ranks. The paper
+does not state one; with T = 1 cosines in [−1, 1] would give nearly flat distributions and the
+ranking would be the raw-cosine one in disguise."""
+
+
+def predicate_softmax(scores: np.ndarray, temperature: float = TRIPLET_TEMPERATURE) -> np.ndarray:
+    """Per-row softmax of ``scores / temperature`` (max-subtracted); NaN rows stay NaN.
+
+    Args:
+        scores: (E, P) cosine of each edge's embedding with the P predicates.
+        temperature: T > 0.
+
+    Returns:
+        (E, P) rows summing to 1.
+
+    >>> predicate_softmax(np.array([[0.0, 0.0]]), 1.0).tolist()
+    [[0.5, 0.5]]
+    """
+    if not temperature > 0:
+        raise ValueError(f"temperature must be > 0, got {temperature}")
+    s = _check_scores(scores, "scores") / float(temperature)
+    with np.errstate(invalid="ignore"):
+        z = np.exp(s - np.max(s, axis=1, keepdims=True)) if s.shape[1] else s
+        return z / z.sum(axis=1, keepdims=True)
+
+
+def dense_triplet_recall(
+    scores: np.ndarray,
+    gt: Sequence[Iterable[int]],
+    percents: Iterable[float] = (1, 5),
+    none_index: int | None = 0,
+    temperature: float = TRIPLET_TEMPERATURE,
+    ties: str = "pessimistic",
+) -> dict[float, float]:
+    """Triplet Recall@p% under dense graph construction (the paper's protocol, module docstring).
+
+    Args:
+        scores: (E, P) cosine of each dense-graph object pair's edge embedding with ALL P
+            predicates; NaN rows stand for GT triplets whose pair is not a candidate (misses).
+        gt: per row, its GT predicate set.
+        percents: the p values, in percent.
+        none_index: the ``none`` column: in the softmax, then dropped from candidates and GT.
+        temperature: softmax temperature (:data:`TRIPLET_TEMPERATURE`).
+        ties: tie rule, see :mod:`relags.eval._rank`.
+
+    Returns:
+        ``{p: recall}``, NaN without GT triplets.
+
+    Raw cosine ranks (row 0, predicate 1) first (0.9); per edge, (row 1, predicate 1) is the more
+    confident (0.439 vs 0.433 at T = 1), so it alone is the top 25 % of the 4 triplets:
+
+    >>> dense_triplet_recall(np.array([[0.0, 0.9, 0.8], [0.0, 0.5, 0.1]]), [set(), {1}], (25,), temperature=1.0)
+    {25: 1.0}
+    """
+    return triplet_recall(predicate_softmax(scores, temperature), gt, percents, none_index, ties)
 
 
 def scan_mean(values: Iterable[float]) -> float:

@@ -72,7 +72,7 @@ def recall_curves(metrics: pd.DataFrame, path: Path) -> bytes | None:
         for variant, rows in sel.groupby("variant"):
             rows = rows.sort_values("k")
             ax.plot(rows["k"], rows["value"], marker="o", label=variant)
-        ax.set_xlabel("p (%)" if metric == "triplet_recall" else "K")
+        ax.set_xlabel("p (%)" if metric.startswith("triplet_recall") else "K")
         ax.set_title(f"{task} {metric}", fontsize=9)
         ax.set_ylim(0, 1)
         ax.legend(fontsize=6)

@@ -34,7 +34,7 @@ def metric_label(metric: str, k: float) -> str:
     if k is None or (isinstance(k, float) and math.isnan(k)):
         return metric
     kk = int(k) if float(k).is_integer() else k
-    return f"{metric}@{kk}%" if metric == "triplet_recall" else f"{metric}@{kk}"
+    return f"{metric}@{kk}%" if metric.startswith("triplet_recall") else f"{metric}@{kk}"
 
 
 def scene_means(metrics: pd.DataFrame) -> pd.DataFrame:

@@ -138,6 +138,32 @@ def test_3dssg_scan_whose_edge_points_the_wrong_way_loses_predicate_recall(tmp_p
     assert got[("triplet_recall", 5.0)] == 0.0
 
 
+def test_3dssg_dense_triplet_recall_needs_a_top_level_edge_the_all_edges_variant_does_not(tmp_path, enc):
+    from relags.datasets.vocab import classes160, predicates
+
+    chair, table = grid([0, 0, 0], [0.5, 0.5, 0.5]), grid([0.7, 0, 0], [1.5, 1, 0.8])
+    pts = np.vstack([chair, table])
+    oid = np.r_[np.full(len(chair), 1), np.full(len(table), 2)]
+    write_points_ply(tmp_path / "inst.ply", PointCloud(pts, None, {"objectId": oid.astype(np.uint16)}))
+    objs = {"scans": [{"scan": "s", "objects": [{"id": "1", "label": "chair"}, {"id": "2", "label": "table"}]}]}
+    rels = {"scans": [{"scan": "s", "relationships": [[1, 2, predicates().index("left"), "left"]]}]}
+    (tmp_path / "o.json").write_text(json.dumps(objs))
+    (tmp_path / "r.json").write_text(json.dumps(rels))
+    gt = {"objects": tmp_path / "o.json", "relationships": tmp_path / "r.json", "instances": tmp_path / "inst.ply"}
+    inputs = SceneInputs(SceneRef("3dssg", "s", tmp_path), tmp_path / "x.ply", tmp_path, gt=gt)
+    cls, pred = enc.encode(list(classes160())), enc.encode(list(predicates()))
+    # chair and table are separate level-1/2 clusters but ONE object at level 3 (merged): the GT
+    # pair lies inside one top-level cluster, so it is no object pair of the dense graph
+    l1 = np.r_[np.zeros(len(chair), int), np.ones(len(table), int)]
+    l3 = np.zeros(len(pts), int)
+    f1 = np.stack([cls[classes160().index("chair")], cls[classes160().index("table")]])
+    edges = pd.DataFrame({"level": [2], "src": [0], "dst": [1], "embedding": [pred[predicates().index("left")]]})
+    out = outputs(gscene(pts), np.stack([l1, l1, l3]), [f1, f1, f1[:1]], edges)
+    got = {(r.metric, r.k): r.value for r in evaluate_scene("3dssg", inputs, out, RunConfig()).itertuples()}
+    assert got[("triplet_recall_all_edges", 1.0)] == 1.0  # the level-2 edge ranks "left" first
+    assert got[("triplet_recall", 1.0)] == 0.0 and got[("triplet_recall", 5.0)] == 0.0
+
+
 # --------------------------------------------------------------------------- ScanNet
 
 

@@ -2,9 +2,10 @@ import math
 
 import numpy as np
 import pytest
-from reference.metrics import object_recall_ref, predicate_recall_ref, triplet_recall_ref
+from reference.metrics import dense_triplet_recall_ref, object_recall_ref, predicate_recall_ref, triplet_recall_ref
 
-from relags.eval import object_recall, predicate_recall, scan_mean, triplet_recall
+from relags.eval import dense_triplet_recall, object_recall, predicate_recall, scan_mean, triplet_recall
+from relags.eval.recall import TRIPLET_TEMPERATURE, predicate_softmax
 
 
 def test_object_recall_counts_hand_computed_hits():
@@ -74,6 +75,54 @@ def test_triplet_recall_ties_at_the_cut_count_against_the_prediction():
     scores = np.array([[0.5, 0.5], [0.5, 0.1]])
     assert triplet_recall(scores, [{0}, set()], percents=(50,)) == {50: 0.0}  # 3 tie for top 2
     assert triplet_recall(scores, [{0}, set()], percents=(50,), ties="optimistic") == {50: 1.0}
+
+
+def test_dense_triplet_recall_ranks_per_edge_softmax_probabilities_not_raw_cosines():
+    # columns: none, a, b. Edge 0 is sure of nothing (a 0.9, b 0.8 close); edge 1 prefers a clearly.
+    scores = np.array([[0.0, 0.9, 0.8], [0.0, 0.5, 0.1]])
+    gt = [set(), {1}]
+    # T = 1: edge 0 -> e^0.9 / (1 + e^0.9 + e^0.8) = 2.4596 / 5.6851 = 0.4326;
+    #        edge 1 -> e^0.5 / (1 + e^0.5 + e^0.1) = 1.6487 / 3.7539 = 0.4392: edge 1's `a` ranks first
+    np.testing.assert_allclose(predicate_softmax(scores, 1.0)[:, 1], [0.43264, 0.43920], atol=1e-5)
+    assert dense_triplet_recall(scores, gt, (25,), temperature=1.0) == {25: 1.0}
+    # the raw-cosine ranking (our all-edges variant) puts edge 0's `a` first: a miss
+    assert triplet_recall(scores, gt, (25,), none_index=0) == {25: 0.0}
+
+
+def test_dense_triplet_recall_softmax_includes_none_so_a_confident_none_pushes_its_pair_down():
+    # edge 0: none dominates (0.8 vs a 0.5); edge 1: a 0.5, none 0.0. Same raw cosine on `a` (a tie),
+    # but at T = 0.07 edge 0's a gets e^(-0.3/0.07) / (1 + e^(-0.3/0.07) + ...) ~ 0.0136, edge 1's ~ 0.9992
+    scores = np.array([[0.8, 0.5, -1.0], [0.0, 0.5, -1.0]])
+    p = predicate_softmax(scores)
+    e0 = math.exp(-0.3 / 0.07) / (1 + math.exp(-0.3 / 0.07) + math.exp(-1.8 / 0.07))
+    np.testing.assert_allclose(p[0, 1], e0, rtol=1e-12)
+    assert TRIPLET_TEMPERATURE == 0.07
+    # 4 candidates (none dropped), 25% -> top 1
+    assert dense_triplet_recall(scores, [set(), {1}], (25,)) == {25: 1.0}
+    assert dense_triplet_recall(scores, [{1}, set()], (25,)) == {25: 0.0}
+    assert triplet_recall(scores, [{1}, set()], (25,), none_index=0) == {25: 0.0}  # tie: pessimistic
+
+
+def test_dense_triplet_recall_counts_pairs_outside_the_dense_graph_as_misses_not_candidates():
+    scores = np.array([[0.0, 0.9, 0.1], [np.nan, np.nan, np.nan]])
+    # 2 candidates: 50% -> top 1 = edge 0's `a` (hit); the NaN row's GT triplet is a miss
+    assert dense_triplet_recall(scores, [{1}, {2}], (50,)) == {50: 0.5}
+    assert math.isnan(dense_triplet_recall(scores, [set(), set()], (50,))[50])
+    with pytest.raises(ValueError, match="temperature"):
+        predicate_softmax(scores, 0.0)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_dense_triplet_recall_matches_the_loop_reference(seed):
+    rng = np.random.default_rng(seed)
+    s = rng.uniform(-0.2, 0.9, size=(30, 8))
+    s[-3:] = np.nan
+    gt = [set(rng.choice(8, size=rng.integers(0, 3), replace=False).tolist()) for _ in range(30)]
+    for t in (0.07, 1.0):
+        got = dense_triplet_recall(s, gt, (1, 5, 20), temperature=t)
+        ref = dense_triplet_recall_ref(s, gt, (1, 5, 20), temperature=t)
+        for k in (1, 5, 20):
+            np.testing.assert_allclose(got[k], ref[k], rtol=0, atol=1e-12)
 
 
 def test_scan_mean_ignores_nan_scans():

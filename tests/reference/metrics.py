@@ -97,3 +97,16 @@ def nearest_labels_ref(points, gt_points, gt_labels):
         d = [float(np.sum((x - y) ** 2)) for y in gt_points]
         out.append(gt_labels[int(np.argmin(d))])
     return np.asarray(out)
+
+
+def dense_triplet_recall_ref(scores, gt, percents, none_index=0, temperature=0.07, ties="pessimistic"):
+    """Per-row softmax over all predicates by plain loops, then the loop triplet ranking."""
+    probs = []
+    for row in scores:
+        if not all(math.isfinite(v) for v in row):
+            probs.append([math.nan] * len(row))
+            continue
+        top = max(row)
+        ex = [math.exp((v - top) / temperature) for v in row]
+        probs.append([v / sum(ex) for v in ex])
+    return triplet_recall_ref(probs, gt, percents, none_index=none_index, ties=ties)
