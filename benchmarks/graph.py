@@ -9,12 +9,19 @@ Two 200-object layouts: "spread" places the objects over a 30 m × 30 m floor (c
 pairs with OBB gap < 5.0, both directions) and "dense" is one room where every ordered pair is a
 candidate (M·(M−1) edges, the worst case of the 5.0 rule). Box fitting and descriptors are timed
 separately from the network. Timings are wall-clock medians of ``--repeats`` runs after a warm-up.
+
+Three runs of the same weights, measured in the same process: the reference (the old path: fp32,
+exported with ``scatter_add``/advanced indexing, i.e. element-wise ScatterElements and GatherND),
+``fp32`` (the current export: index_add/index_select) and ``int8`` (the default, its quantised
+copy, :mod:`relags.graph.quantize`); ratios are reference / current. ``cos_min`` is the smallest
+cosine between an int8 and the reference embedding of the same edge.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import resource
 import time
 
 import numpy as np
@@ -45,11 +52,44 @@ def median_time(fn, repeats: int) -> float:
     return float(np.median(ts))
 
 
-def bench_inference(model_path, m: int, threads: int, repeats: int) -> list[dict]:
-    from relags.graph.geometry import candidate_edges, edge_descriptor, node_descriptor
-    from relags.graph.predict import GraphModel
+def legacy_export(model_path, out) -> None:
+    """Export the model's weights with the ops of the old path (the reference of this benchmark)."""
+    import torch
 
-    gm = GraphModel.load(model_path, threads=threads)
+    import relags.graph.model as G
+
+    def gather(x, index):
+        return x[index]
+
+    def scatter_sum(values, index, num_nodes):
+        idx = index.unsqueeze(1).expand(-1, values.shape[1])
+        return torch.zeros((num_nodes, values.shape[1]), dtype=values.dtype).scatter_add(0, idx, values)
+
+    saved = G.rows, G.sum_into
+    G.rows, G.sum_into = gather, scatter_sum
+    try:
+        G.export_onnx(G.torch_from_onnx(model_path), out)
+    finally:
+        G.rows, G.sum_into = saved
+
+
+def bench_inference(model_path, m: int, threads: int, repeats: int) -> list[dict]:
+    import shutil
+    import tempfile
+    from pathlib import Path
+
+    from relags.graph.geometry import candidate_edges, edge_descriptor, node_descriptor
+    from relags.graph.predict import SHIPPED_MODEL, GraphModel
+
+    src = Path(model_path or SHIPPED_MODEL)
+    with tempfile.TemporaryDirectory() as tmp:
+        ref_path = Path(tmp) / "legacy.onnx"
+        legacy_export(src, ref_path)
+        shutil.copy(src.with_suffix(".json"), ref_path.with_suffix(".json"))
+        models = {"reference": GraphModel.load(ref_path, threads=threads, precision="fp32"),
+                  "fp32": GraphModel.load(src, threads=threads, precision="fp32"),
+                  "int8": GraphModel.load(src, threads=threads, precision="int8")}  # fmt: skip
+    gm = models["int8"]
     rows = []
     for name, extent in (("spread", 30.0), ("dense", 6.0)):
         boxes = layout(m, extent)
@@ -61,8 +101,12 @@ def bench_inference(model_path, m: int, threads: int, repeats: int) -> list[dict
         t_desc = time.perf_counter() - t0
         feats = np.random.default_rng(1).normal(size=(m, gm.node_dim)).astype(np.float32)
         feats /= np.linalg.norm(feats, axis=1, keepdims=True)
-        t_gnn = median_time(lambda: gm.predict(feats, ng, e, eg), repeats)
-        rows.append({"layout": name, "objects": m, "edges": int(e.shape[1]), "threads": threads, "candidates_s": t_cand, "descriptors_s": t_desc, "gnn_s": t_gnn})
+        row = {"layout": name, "objects": m, "edges": int(e.shape[1]), "threads": threads, "candidates_s": t_cand, "descriptors_s": t_desc}
+        for key, model in models.items():
+            row[f"gnn_{key}_s"] = median_time(lambda: model.predict(feats, ng, e, eg), repeats)
+        a, b = models["reference"].predict(feats, ng, e, eg), models["int8"].predict(feats, ng, e, eg)
+        row["cos_min"] = float((a * b).sum(1).min())
+        rows.append(row)
     return rows
 
 
@@ -92,8 +136,12 @@ def main() -> None:
     a = ap.parse_args()
     out = {"inference": bench_inference(a.model, a.objects, a.threads, a.repeats)}
     for r in out["inference"]:
+        ref = r["gnn_reference_s"]
         print(f"{r['layout']:6s} {r['objects']} objects, {r['edges']:6d} edges, {r['threads']} threads: "
-              f"GNN {r['gnn_s']:.3f} s, candidates {r['candidates_s']:.3f} s, descriptors {r['descriptors_s']:.3f} s")
+              f"GNN reference {ref:.3f} s, fp32 {r['gnn_fp32_s']:.3f} s ({ref / r['gnn_fp32_s']:.2f}x), "
+              f"int8 {r['gnn_int8_s']:.3f} s ({ref / r['gnn_int8_s']:.2f}x, cos_min {r['cos_min']:.4f}); "
+              f"candidates {r['candidates_s']:.3f} s, descriptors {r['descriptors_s']:.3f} s")
+    print(f"peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
     if a.train_root:
         out["training"] = bench_training(a.train_root, a.train_epochs, a.threads)
         t = out["training"]

@@ -96,6 +96,7 @@ class GraphConfig:
 
     source: str = F("gnn", "'gnn' (pretrained ONNX graph transformer) or 'llm' (Set-of-Mark lifting).")
     model: str = F("", "ONNX model path; empty = the model shipped with the package.")
+    precision: str = F("int8", "GNN inference: 'int8' (its dynamically quantised copy, ~2-3x faster on the CPU, same held-out recall) or 'fp32'.")
     candidate_gap: float = F(5.0, "Candidate edges join clusters whose OBB gap is < this.")
     sor_neighbors: int = F(20, "Statistical outlier removal before box fitting: neighbours.")
     sor_std: float = F(2.0, "Statistical outlier removal: standard-deviation ratio.")

@@ -185,7 +185,7 @@ def build_scene_graph(scene, hierarchy, lift, cfg, encoder, *, model=None, camer
         if model is None:
             from relags.graph.predict import GraphModel
 
-            model = GraphModel.load(cfg.model or None)
+            model = GraphModel.load(cfg.model or None, precision=cfg.precision)
         names = model.predicates or PREDICATES_3DSSG
         pred_emb = predicate_embeddings(encoder, names)
         for li, e in ((top, inter_e), (intra, intra_e)):

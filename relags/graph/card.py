@@ -39,6 +39,16 @@ def _table(rec: dict) -> list[str]:
     return lines
 
 
+def _int8_line(meta: dict) -> list[str]:
+    q = meta.get("int8")
+    if not q:
+        return []
+    return [
+        f"Inference runs its int8 copy `{q['onnx']}` (sha256 `{q['sha256'][:16]}…`; onnxruntime dynamic quantisation, "
+        "per-channel 7-bit weights, `relags.graph.quantize`) unless `graph.precision=fp32`."
+    ]
+
+
 def render_model_card(meta: dict) -> str:
     """Markdown text of the card."""
     tr = meta["training"]
@@ -49,6 +59,7 @@ def render_model_card(meta: dict) -> str:
         "# Relation graph transformer: model card",
         "",
         f"`{meta['onnx']}` (sha256 `{meta['sha256'][:16]}…`), ONNX opset {meta['opset']}, written by `relags train-gnn`.",
+        *_int8_line(meta),
         "",
         "## What it is",
         f"- Edge-aware graph transformer of ALGORITHMS.md §5; node features {meta['node_feature_dim']}-d from "

@@ -17,9 +17,15 @@ Layers (reference sizes; H = 512 hidden, 8 heads × 64):
 
 Concatenations [a_i‖b_j] followed by a Linear are computed as W_a a (per node, then gathered) +
 W_b b (identical maths, E/M times fewer multiplications). Descriptors are standardised with
-training-set statistics stored as buffers (so they travel inside the ONNX file). Scatter ops are
-``scatter_reduce(amax)`` and ``scatter_add``, both exported correctly to ONNX by the dynamo
-exporter at opset 18 (the legacy exporter gets ``index_add`` with repeats wrong).
+training-set statistics stored as buffers (so they travel inside the ONNX file).
+
+Export-friendly ops (same maths, the speed of the ONNX graph on the CPU): row gathers are
+``index_select`` (ONNX ``Gather``, not ``GatherND``); sums over a node's incoming edges are
+``index_add`` (ONNX ``ScatterND`` with ``reduction="add"``, a row-wise add; ``scatter_add`` with an
+expanded index becomes an element-wise ``ScatterElements`` that took ~0.35 s of the 2.1 s of a
+39k-edge graph); the group max of the softmax stays ``scatter_reduce(amax)`` (E × heads values
+only). All are exported correctly by the dynamo exporter at opset 18, repeated indices included
+(the legacy exporter gets ``index_add`` with repeats wrong).
 """
 
 from __future__ import annotations
@@ -89,7 +95,17 @@ def split_linear_pair(a: torch.Tensor, b: torch.Tensor, lin: nn.Linear, src: tor
     """
     na = a.shape[1]
     wa, wb = lin.weight[:, :na], lin.weight[:, na:]
-    return F.linear(a, wa)[src] + F.linear(b, wb)[dst] + lin.bias
+    return rows(F.linear(a, wa), src) + rows(F.linear(b, wb), dst) + lin.bias
+
+
+def rows(x: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+    """``x[index]`` for an (E,) int64 index, as ``index_select`` (one ONNX Gather)."""
+    return torch.index_select(x, 0, index)
+
+
+def sum_into(values: torch.Tensor, index: torch.Tensor, num_nodes: int) -> torch.Tensor:
+    """(num_nodes, C) sums of the (E, C) ``values`` rows per ``index`` (E,) value (``index_add``)."""
+    return torch.zeros((num_nodes, values.shape[1]), dtype=values.dtype).index_add(0, index, values)
 
 
 def scatter_softmax(logits: torch.Tensor, index: torch.Tensor, num_nodes: int) -> torch.Tensor:
@@ -101,9 +117,8 @@ def scatter_softmax(logits: torch.Tensor, index: torch.Tensor, num_nodes: int) -
     idx = index.unsqueeze(1).expand(-1, h)
     base = torch.full((num_nodes, h), -1e30, dtype=logits.dtype)
     gmax = base.scatter_reduce(0, idx, logits, reduce="amax", include_self=True)
-    ex = torch.exp(logits - gmax.gather(0, idx))
-    den = torch.zeros((num_nodes, h), dtype=logits.dtype).scatter_add(0, idx, ex)
-    return ex / den.gather(0, idx)
+    ex = torch.exp(logits - rows(gmax, index))
+    return ex / rows(sum_into(ex, index, num_nodes), index)
 
 
 def edge_attention(q, k, v, pe, src, dst, num_nodes: int, heads: int) -> torch.Tensor:
@@ -121,12 +136,11 @@ def edge_attention(q, k, v, pe, src, dst, num_nodes: int, heads: int) -> torch.T
     e = src.shape[0]
     width = q.shape[1]
     dh = width // heads
-    qk = (q[dst] + pe) * k[src]
+    qk = (rows(q, dst) + pe) * rows(k, src)
     logits = qk.reshape(e, heads, dh).sum(-1) / math.sqrt(dh)
     alpha = scatter_softmax(logits, dst, num_nodes)
-    msg = (alpha.unsqueeze(-1) * v[src].reshape(e, heads, dh)).reshape(e, width)
-    out = torch.zeros((num_nodes, width), dtype=q.dtype)
-    return out.scatter_add(0, dst.unsqueeze(1).expand(-1, width), msg)
+    msg = (alpha.unsqueeze(-1) * rows(v, src).reshape(e, heads, dh)).reshape(e, width)
+    return sum_into(msg, dst, num_nodes)
 
 
 def gated_residual(e: torch.Tensor, update: torch.Tensor, gate: nn.Linear, norm: nn.LayerNorm) -> torch.Tensor:
@@ -197,7 +211,7 @@ class RelationGNN(nn.Module):
         # edge update with the updated nodes
         wx = self.e_mlp1.weight
         hd = x.shape[1]
-        pre = F.linear(x, wx[:, :hd])[src] + F.linear(x, wx[:, hd : 2 * hd])[dst] + F.linear(e, wx[:, 2 * hd :]) + self.e_mlp1.bias
+        pre = rows(F.linear(x, wx[:, :hd]), src) + rows(F.linear(x, wx[:, hd : 2 * hd]), dst) + F.linear(e, wx[:, 2 * hd :]) + self.e_mlp1.bias
         upd = self.e_mlp2(F.dropout(F.relu(pre), p, tr))
         e = gated_residual(e, F.dropout(upd, p, tr), self.e_gate1, self.e_norm1)
         e = gated_residual(e, F.dropout(mlp2(e, self.e_ffn1, self.e_ffn2, p, tr), p, tr), self.e_gate2, self.e_norm2)

@@ -3,7 +3,9 @@
 A model is an ONNX file plus a ``model.json`` beside it (same stem) that records its node-feature
 dimension, the encoders its node features and predicates come from, the output dimension Dr, the
 predicate vocabulary, its training data and metrics. ``GraphModel.load()`` loads the model shipped
-in ``relags/graph/weights/`` (see its MODEL_CARD.md).
+in ``relags/graph/weights/`` (see its MODEL_CARD.md). With ``precision="int8"`` (the default) it
+runs the int8 copy beside the file (``model.int8.onnx``, :mod:`relags.graph.quantize`), made on
+the fly in a temporary folder when it is missing.
 """
 
 from __future__ import annotations
@@ -39,10 +41,12 @@ class GraphModel:
         rel_dim: Dr of the output embeddings.
         encoder: name of the predicate encoder whose space the output lives in.
         predicates: the predicate vocabulary the model was trained on.
+        precision: ``"int8"`` (the session runs the int8 copy) or ``"fp32"``.
     """
 
-    def __init__(self, path: Path, meta: dict, session):
+    def __init__(self, path: Path, meta: dict, session, precision: str = "fp32"):
         self.path = path
+        self.precision = precision
         self.meta = meta
         self._session = session
         self.node_dim = int(meta["node_feature_dim"])
@@ -52,15 +56,18 @@ class GraphModel:
         self.predicates = tuple(meta.get("predicates", ()))
 
     @classmethod
-    def load(cls, path: str | Path | None = None, threads: int | None = None) -> "GraphModel":
+    def load(cls, path: str | Path | None = None, threads: int | None = None, precision: str = "int8") -> "GraphModel":
         """Load an ONNX model and its ``.json`` metadata (default: the shipped model).
 
         Args:
             path: the ``.onnx`` file; None = ``relags/graph/weights/model.onnx``.
             threads: onnxruntime intra-op threads (None = ``$OMP_NUM_THREADS`` or its default).
+            precision: ``"int8"`` (its int8 copy, :mod:`relags.graph.quantize`) or ``"fp32"``.
         """
-        import onnxruntime as ort
+        from relags.graph.quantize import PRECISIONS
 
+        if precision not in PRECISIONS:
+            raise InputError(None, f"graph precision must be one of {PRECISIONS}, got {precision!r}")
         p = Path(path) if path else SHIPPED_MODEL
         if not p.is_file():
             raise ModelError(p, f"graph model not found; {TRAIN_HINT}")
@@ -73,17 +80,8 @@ class GraphModel:
                 meta[key]
         except (json.JSONDecodeError, KeyError, TypeError) as e:
             raise ModelError(mp, f"malformed graph model metadata ({type(e).__name__}: {e})") from None
-        opts = ort.SessionOptions()
-        n = threads or int(os.environ.get("OMP_NUM_THREADS", "0") or 0)
-        if n:
-            opts.intra_op_num_threads = n
-        opts.log_severity_level = 3
-        opts.add_session_config_entry("session.intra_op.allow_spinning", "0")  # shared CPUs: no busy-waiting
-        try:
-            sess = ort.InferenceSession(str(p), sess_options=opts, providers=["CPUExecutionProvider"])
-        except Exception as e:  # onnxruntime raises its own exception types
-            raise ModelError(p, f"cannot load ONNX model ({type(e).__name__}: {str(e).splitlines()[0][:200]})") from None
-        return cls(p, meta, sess)
+        sess = _int8_session(p, meta, threads) if precision == "int8" else _session(p, threads)
+        return cls(p, meta, sess, precision)
 
     def check(self, node_dim: int, encoder_name: str | None = None, node_encoder_name: str | None = None) -> None:
         """Raise :class:`ModelError` unless the model fits node features of ``node_dim`` and the
@@ -132,3 +130,35 @@ class GraphModel:
 
     def _run(self, nf, ng, e, eg) -> np.ndarray:
         return self._session.run(None, {"node_feat": nf, "node_geom": ng, "edge_index": e, "edge_geom": eg})[0]
+
+
+def _session(p: Path, threads: int | None):
+    import onnxruntime as ort
+
+    opts = ort.SessionOptions()
+    n = threads or int(os.environ.get("OMP_NUM_THREADS", "0") or 0)
+    if n:
+        opts.intra_op_num_threads = n
+    opts.log_severity_level = 3
+    opts.add_session_config_entry("session.intra_op.allow_spinning", "0")  # shared CPUs: no busy-waiting
+    try:
+        return ort.InferenceSession(str(p), sess_options=opts, providers=["CPUExecutionProvider"])
+    except Exception as e:  # onnxruntime raises its own exception types
+        raise ModelError(p, f"cannot load ONNX model ({type(e).__name__}: {str(e).splitlines()[0][:200]})") from None
+
+
+def _int8_session(p: Path, meta: dict, threads: int | None):
+    """Session on ``p``'s int8 copy: the one beside it when ``model.json`` says it was made from
+    this very fp32 file (``int8.source_sha256`` = ``sha256``), else one quantised now."""
+    import tempfile
+
+    from relags.graph.quantize import int8_path, quantize_model
+
+    q = int8_path(p)
+    made_from = (meta.get("int8") or {}).get("source_sha256")
+    if q.is_file() and made_from is not None and made_from == meta.get("sha256"):
+        return _session(q, threads)
+    logger.info("%s has no int8 copy made from it beside it; quantising it now (relags.graph.quantize)", p)
+    _session(p, threads)  # a clear ModelError for a broken file before quantising it
+    with tempfile.TemporaryDirectory() as tmp:
+        return _session(quantize_model(p, Path(tmp) / q.name), threads)

@@ -293,15 +293,22 @@ def _recall_json(r: RecallResult) -> dict:
     }
 
 
+def int8_meta(fp32: Path, int8: Path, fp32_sha256: str) -> dict:
+    """The ``int8`` entry of ``model.json``: the copy's file name, its hash and its source's hash."""
+    return {"onnx": int8.name, "sha256": hashlib.sha256(int8.read_bytes()).hexdigest(), "source_sha256": fp32_sha256}
+
+
 def save_model(result: TrainResult, encoder, out: str | Path, dataset: dict, holdout: RecallResult | None = None) -> Path:
     """Export the ONNX model and write its ``model.json`` metadata beside it (same stem)."""
     import torch
 
     from relags.graph.model import export_onnx
+    from relags.graph.quantize import int8_path, quantize_model
 
     out = Path(out)
     export_onnx(result.model, out)
     digest = hashlib.sha256(out.read_bytes()).hexdigest()
+    q = quantize_model(out, int8_path(out))
     meta = {
         "format": "relags-gnn/1",
         "onnx": out.name,
@@ -327,6 +334,7 @@ def save_model(result: TrainResult, encoder, out: str | Path, dataset: dict, hol
             "machine": platform.machine(),
         },
         "metrics": {"validation": _recall_json(result.val)},
+        "int8": int8_meta(out, q, digest),
     }
     if holdout is not None:
         meta["metrics"]["holdout"] = _recall_json(holdout)

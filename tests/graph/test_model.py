@@ -62,12 +62,47 @@ def exported(cli_model):
 
 @pytest.mark.parametrize("m,e", [(2, 2), (5, 40), (60, 700), (1, 1), (3, 1), (17, 5)])
 def test_onnxruntime_and_torch_agree_on_random_graphs_of_varying_sizes(exported, m, e):
+    # random edges repeat (src, dst) pairs and targets: index_add's ScatterND must sum repeats
     model, path = exported
-    gm = GraphModel.load(path)
+    gm = GraphModel.load(path, precision="fp32")
     g = random_graph(m, e, 384, seed=m * 1000 + e)
     with torch.no_grad():
         want = model(*map(torch.from_numpy, g)).numpy()
     np.testing.assert_allclose(gm.predict(*g), want, atol=1e-5, rtol=0)
+
+
+@pytest.mark.parametrize("m,e", [(5, 40), (60, 700), (1, 1)])
+def test_the_int8_copy_written_by_train_gnn_agrees_with_the_fp32_model_in_direction(exported, m, e):
+    from relags.graph.quantize import int8_path
+
+    path = exported[1]
+    assert int8_path(path).is_file()
+    q = GraphModel.load(path)
+    assert q.precision == "int8"
+    g = random_graph(m, e, 384, seed=m * 1000 + e + 1)
+    a, b = GraphModel.load(path, precision="fp32").predict(*g), q.predict(*g)
+    assert not np.array_equal(a, b)  # it is another computation ...
+    assert (a * b).sum(1).min() > 0.98  # ... of nearly the same unit vectors
+
+
+def test_a_model_without_its_int8_copy_is_quantised_on_the_fly_identically(exported, tmp_path):
+    import json
+    import shutil
+
+    path = exported[1]
+    for suffix in (".onnx", ".json"):
+        shutil.copy(path.with_suffix(suffix), tmp_path / f"m{suffix}")
+    g = random_graph(7, 30, 384, seed=5)
+    fly = GraphModel.load(tmp_path / "m.onnx").predict(*g)
+    np.testing.assert_array_equal(fly, GraphModel.load(path).predict(*g))  # quantisation is deterministic
+    meta = json.loads(path.with_suffix(".json").read_text())
+    assert meta["int8"]["source_sha256"] == meta["sha256"]
+    shutil.copy(path.with_name("model.int8.onnx"), tmp_path / "m.int8.onnx")
+    meta["int8"]["source_sha256"] = "0" * 64  # a stale copy is not used
+    (tmp_path / "m.json").write_text(json.dumps(meta))
+    np.testing.assert_array_equal(GraphModel.load(tmp_path / "m.onnx").predict(*g), fly)
+    with pytest.raises(ModelError.__mro__[1], match="precision must be one of"):
+        GraphModel.load(path, precision="fp16")
 
 
 def test_predict_with_no_edges_returns_an_empty_array(exported):

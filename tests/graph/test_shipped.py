@@ -26,6 +26,28 @@ def test_the_shipped_model_and_its_card_are_in_the_package():
     assert gm.node_dim == 384 and gm.encoder == "minilm" and gm.meta["training"]["config"]["epochs"] >= 1
 
 
+def test_the_shipped_int8_copy_was_made_from_the_shipped_fp32_model():
+    import hashlib
+    import json
+
+    from relags.graph.quantize import int8_path
+
+    meta = json.loads(SHIPPED_MODEL.with_suffix(".json").read_text())
+    sha = lambda p: hashlib.sha256(p.read_bytes()).hexdigest()  # noqa: E731
+    assert sha(SHIPPED_MODEL) == meta["sha256"] == meta["int8"]["source_sha256"]
+    assert sha(int8_path(SHIPPED_MODEL)) == meta["int8"]["sha256"]
+
+
+def test_the_int8_shipped_model_keeps_the_fp32_held_out_predicate_recall(minilm):
+    scans = read_dataset(HOLDOUT)
+    graphs = evaluation_graphs(scans, class_embeddings(scans, minilm), 0.2, 0.6, seed=1)
+    pe = predicate_embeddings(minilm)
+    fp32 = evaluate(GraphModel.load(precision="fp32").predict, graphs, pe).overall
+    int8 = evaluate(GraphModel.load(precision="int8").predict, graphs, pe).overall
+    for k in (3, 5):
+        assert int8[k] >= fp32[k] - 0.01, (k, fp32, int8)
+
+
 def test_shipped_model_reaches_090_r3_on_geometric_predicates_and_an_untrained_one_does_not(minilm):
     scans = read_dataset(HOLDOUT)
     assert len(scans) == 3
