@@ -9,9 +9,17 @@ Generates the scenes (once), runs load → graph in-process with the default con
    search vs the top level alone (the reference measured in the same run);
 2. relation queries (the synthetic ScanNet++-style ⟨subject, predicate, object⟩ list): mean 3D IoU of
    the returned subject with the GT subject — triplet search on the scene graph vs the concatenated
-   text "subject predicate object" by tree search — over all queries and over those whose subject
-   class occurs twice in the scene (``disambiguates``);
-3. the wall time per scene and the peak RSS.
+   text "subject predicate object" and vs the plain subject text, by tree search — over all queries
+   and over those whose subject class occurs twice in the scene (``disambiguates``), and the share
+   where the triplet beats the plain subject text;
+3. text queries: every class present once in the scene, its name by tree search, IoU with the
+   instance; mean per class, and over the instances under 100 Gaussians;
+4. 3DSSG triplet Recall@1%/5% under the paper's protocol (``triplet_recall``) and our all-edges
+   variant beside it, predicate R@3;
+5. the wall time per scene and the peak RSS.
+
+``--set query.size_reference=0`` etc. override the config; the query-side stages only re-run the
+queries on cached scene outputs (the processing stages do not depend on ``query``).
 """
 
 from __future__ import annotations
@@ -63,8 +71,38 @@ def _triplet_rows(sd: Path, art, enc, cfg, tree_search, triplet_search) -> list[
         s, p, o = enc.encode([q["subject"], q["predicate"], q["object"]])
         rt = triplet_search(s, p, o, art.features, art, art.edges, cfg)
         rc = tree_search(enc.encode([f"{q['subject']} {q['predicate']} {q['object']}"])[0], art.features, art, cfg)
-        rows.append((int(q["disambiguates"]), _iou(rt.gaussians, lab[i] == 1, kept), _iou(rc.gaussians, lab[i] == 1, kept)))
+        rs = tree_search(s, art.features, art, cfg)
+        gt = lab[i] == 1
+        rows.append((int(q["disambiguates"]), _iou(rt.gaussians, gt, kept), _iou(rc.gaussians, gt, kept), _iou(rs.gaussians, gt, kept)))
     return rows
+
+
+def _text_rows(sd: Path, art, enc, cfg, tree_search) -> list[tuple]:
+    """(class, n Gaussians kept, IoU) for every class present exactly once in the scene."""
+    inst = np.load(sd / "gt" / "instances.npy")
+    objs = json.loads((sd / "gt" / "scene.json").read_text())["objects"]
+    cls = [o["class"] for o in objs]
+    kept = art.labels[0] >= 0
+    rows = []
+    for o in objs:
+        if cls.count(o["class"]) == 1:
+            m = inst == o["id"]
+            r = tree_search(enc.encode([o["class"]])[0], art.features, art, cfg)
+            rows.append((o["class"], int((m & kept).sum()), _iou(r.gaussians, m, kept)))
+    return rows
+
+
+def _ssg_rows(ref, out: Path, cfg) -> dict:
+    from relags.datasets import synthetic as S
+    from relags.eval.benchmarks import eval_3dssg, normalise_gt
+    from relags.pipeline import make_context
+
+    inputs = S.load_inputs(ref)
+    ctx = make_context(inputs, cfg, out)
+    for getter in (ctx.scene, ctx.cameras, ctx.prune, ctx.hierarchy, ctx.lift, ctx.graph):
+        getter()  # the stored stage outputs, as the evaluate stage reads them
+    rows = eval_3dssg(normalise_gt(inputs), ctx.outputs(), cfg)
+    return {(r["metric"], r["k"]): r["value"] for r in rows}
 
 
 def main() -> None:
@@ -73,10 +111,11 @@ def main() -> None:
     ap.add_argument("--size", default="small")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workdir", type=Path, default=Path("/tmp/relags-bench-queries"))
+    ap.add_argument("--set", action="append", default=[], help="config override, e.g. query.size_reference=0")
     args = ap.parse_args()
 
     from relags.artifacts_read import load_scene_artifacts
-    from relags.config import RunConfig
+    from relags.config import load_config
     from relags.datasets import synthetic as S
     from relags.encoders import get_encoder
     from relags.pipeline import process_scene
@@ -85,8 +124,8 @@ def main() -> None:
     root = args.workdir / f"{args.size}_{args.seed}_{args.scenes}"
     if not (root / "manifest.yaml").is_file():
         S.generate_dataset(root, n_scenes=args.scenes, size=args.size, seed=args.seed)
-    enc, cfg = get_encoder("minilm"), RunConfig()
-    parts, trips, secs = [], [], []
+    enc, cfg = get_encoder("minilm"), load_config(None, args.set)
+    parts, trips, texts, ssg, secs = [], [], [], [], []
     for ref in S.list_scenes(root):
         out = args.workdir / "out" / root.name / ref.name
         t0 = time.perf_counter()
@@ -95,6 +134,8 @@ def main() -> None:
         art = load_scene_artifacts(out)
         parts += _part_rows(root / ref.name, art, enc, cfg.query, tree_search)
         trips += _triplet_rows(root / ref.name, art, enc, cfg.query, tree_search, triplet_search)
+        texts += _text_rows(root / ref.name, art, enc, cfg.query, tree_search)
+        ssg.append(_ssg_rows(ref, out, cfg))
     a, b = np.array(parts, float), np.array(trips, float)
     two = b[:, 0] == 1
     print(f"{args.scenes} {args.size} scenes (seed {args.seed}), pipeline {np.mean(secs):.1f} s per scene (cached runs are fast)")
@@ -106,6 +147,21 @@ def main() -> None:
     if two.any():
         print(f"  two-instance: triplet {np.nanmean(b[two, 1]):.3f} vs concatenated {np.nanmean(b[two, 2]):.3f};"
               f" triplet better in {np.mean(b[two, 1] > b[two, 2]):.2f}, worse in {np.mean(b[two, 1] < b[two, 2]):.2f}")
+    if two.any():
+        print(f"  two-instance: triplet vs plain subject text {np.nanmean(b[two, 1]):.3f} vs {np.nanmean(b[two, 3]):.3f};"
+              f" triplet better in {np.mean(b[two, 1] > b[two, 3]):.2f}, worse in {np.mean(b[two, 1] < b[two, 3]):.2f}")
+    per: dict[str, list] = {}
+    for c, n, v in texts:
+        per.setdefault(c, []).append(v)
+    small = [v for _, n, v in texts if n < 100]
+    print(f"text queries (classes present once): {len(texts)} over {len(per)} classes, mean IoU {np.nanmean([v for *_, v in texts]):.3f},"
+          f" worst class {min(per, key=lambda c: np.nanmean(per[c]))} {min(np.nanmean(v) for v in per.values()):.3f};"
+          f" objects < 100 Gaussians: {len(small)}, mean IoU {np.nanmean(small) if small else float('nan'):.3f}")
+    print("  per class: " + ", ".join(f"{c} {np.nanmean(v):.2f}" for c, v in sorted(per.items())))
+    mean = lambda key: np.nanmean([d.get(key, np.nan) for d in ssg])  # noqa: E731
+    print(f"3DSSG: triplet R@1% {mean(('triplet_recall', 1.0)):.3f} R@5% {mean(('triplet_recall', 5.0)):.3f} (paper protocol);"
+          f" all-edges variant R@1% {mean(('triplet_recall_all_edges', 1.0)):.3f} R@5% {mean(('triplet_recall_all_edges', 5.0)):.3f};"
+          f" predicate R@3 {mean(('predicate_recall', 3.0)):.3f}")
     print(f"peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
 
 

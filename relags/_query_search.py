@@ -38,6 +38,22 @@ def lerf_relevancy(features: np.ndarray, text: np.ndarray, negatives: np.ndarray
     return (1.0 / (1.0 + np.exp(10.0 * (s_n - s_q[:, None])))).min(axis=1)
 
 
+def scaled_size(value: float, n_gaussians: int, reference: int) -> float:
+    """A size threshold given at the paper's scale, for a scene of ``n_gaussians`` kept Gaussians.
+
+    The paper's absolute sizes (roots > 50, triplet candidates > 300 Gaussians) are for scenes of
+    about ``reference`` = 1M Gaussians; they mean "a root holds more than 0.005 % of the scene".
+    Scaling them linearly keeps that meaning at every scale and the paper's values at its own
+    (ours). ``reference`` 0 keeps them absolute.
+
+    >>> scaled_size(300, 30_000, 1_000_000), scaled_size(300, 1_000_000, 1_000_000), scaled_size(300, 5, 0)
+    (9.0, 300.0, 300.0)
+    """
+    if reference <= 0:
+        return float(value)
+    return float(value) * float(n_gaussians) / float(reference)
+
+
 def children_index(parents: Sequence[np.ndarray]) -> list[list[np.ndarray]]:
     """``kids[l][c]``: the level-l clusters (0-based level index) whose parent is cluster c of level l+1."""
     out = []

@@ -1,7 +1,8 @@
 """Language queries on a hierarchical Gaussian scene (paper §3.4 and Alg. 1; ALGORITHMS.md §6).
 
 - :func:`tree_search`: multi-hierarchy query. Top ``top_roots`` (10) clusters of the top level L,
-  roots of <= ``min_root_size`` (50) Gaussians dropped, best ``keep_roots`` (5) kept; from each
+  roots of <= ``min_root_size`` (50 at the paper's scale of ~1M Gaussians; scaled by the scene's
+  kept Gaussians / ``size_reference``, :func:`relags._query_search.scaled_size`) dropped, best ``keep_roots`` (5) kept; from each
   root the search replaces a cluster by those of its children that score strictly higher
   (children under ``min_child_fraction`` (1 %) of the parent's size ignored), repeating down to
   level 1 (the reference descends one level only); the matches are ranked and those before the
@@ -23,7 +24,15 @@ from typing import Sequence
 import numpy as np
 import pandas as pd
 
-from relags._query_search import CANONICAL_NEGATIVES, children_index, cosine, descend, largest_drop_cut, lerf_relevancy
+from relags._query_search import (
+    CANONICAL_NEGATIVES,
+    children_index,
+    cosine,
+    descend,
+    largest_drop_cut,
+    lerf_relevancy,
+    scaled_size,
+)
 from relags.config import QueryConfig
 
 log = logging.getLogger(__name__)
@@ -111,6 +120,11 @@ def _gaussians(labels: np.ndarray, matches: Sequence[Match]) -> np.ndarray:
     return np.flatnonzero(sel).astype(np.int64)
 
 
+def _scene_size(hierarchy) -> int:
+    """Kept Gaussians of the scene (the top level's cluster sizes add up to them)."""
+    return int(np.asarray(hierarchy.sizes[-1], np.int64).sum()) if len(hierarchy.sizes) else 0
+
+
 def _candidates(scores, hierarchy, top_roots, min_root_size, keep_roots, min_child_fraction) -> list[Match]:
     L = len(scores)
     sizes = [np.asarray(s, np.int64) for s in hierarchy.sizes]
@@ -145,7 +159,8 @@ def tree_search(
     """
     _check(features, hierarchy, text)
     scores = level_scores(features, text, cfg.relevancy, negatives)
-    cands = _candidates(scores, hierarchy, cfg.top_roots, cfg.min_root_size, cfg.keep_roots, cfg.min_child_fraction)
+    min_root = scaled_size(cfg.min_root_size, _scene_size(hierarchy), cfg.size_reference)
+    cands = _candidates(scores, hierarchy, cfg.top_roots, min_root, cfg.keep_roots, cfg.min_child_fraction)
     keep = largest_drop_cut(np.array([m.score for m in cands]))
     matches = tuple(cands[:keep])
     return QueryResult(_gaussians(np.asarray(hierarchy.labels), matches), matches)
@@ -153,10 +168,38 @@ def tree_search(
 
 def _triplet_candidates(scores, hierarchy, cfg: QueryConfig) -> list[Match]:
     # Candidates: every cluster the descent ends at from the top `triplet_top` roots (no largest-drop
-    # cut, no keep-5), clusters of <= triplet_min_size Gaussians dropped, best `triplet_top` kept.
-    cands = _candidates(scores, hierarchy, cfg.triplet_top, cfg.min_root_size, cfg.triplet_top, cfg.min_child_fraction)
+    # cut, no keep-5), clusters of <= triplet_min_size Gaussians (scaled) dropped, best `triplet_top` kept.
+    n = _scene_size(hierarchy)
+    min_root = scaled_size(cfg.min_root_size, n, cfg.size_reference)
+    min_size = scaled_size(cfg.triplet_min_size, n, cfg.size_reference)
+    cands = _candidates(scores, hierarchy, cfg.triplet_top, min_root, cfg.triplet_top, cfg.min_child_fraction)
     sizes = hierarchy.sizes
-    return [m for m in cands if sizes[m.level - 1][m.cluster] > cfg.triplet_min_size][: cfg.triplet_top]
+    return [m for m in cands if sizes[m.level - 1][m.cluster] > min_size][: cfg.triplet_top]
+
+
+def _top_ancestor(parents):
+    """``f(level, cluster)``: the top-level cluster containing a cluster of a (1-based) level."""
+    par = [np.asarray(p, np.int64) for p in parents]
+
+    def up(level: int, cluster: int) -> int:
+        for lv in range(level - 1, len(par)):
+            cluster = int(par[lv][cluster])
+        return cluster
+
+    return up
+
+
+def _pair_relation(sm: Match, om: Match, edge_of: dict, top, n_levels: int) -> float | None:
+    """Relation score of a (subject, object) candidate pair, None when no edge joins them.
+
+    The edge between the two clusters at their (common) level; else, ours, the inter-object edge
+    between their top-level ancestors (objects in different objects): the tree search often ends
+    at a part (a book's cover scores above the book), and parts have no inter-object edges.
+    """
+    if sm.level == om.level and sm.cluster != om.cluster and (sm.level, sm.cluster, om.cluster) in edge_of:
+        return edge_of[(sm.level, sm.cluster, om.cluster)]
+    ts, to = top(sm.level, sm.cluster), top(om.level, om.cluster)
+    return edge_of.get((n_levels, ts, to)) if ts != to else None
 
 
 def triplet_search(
@@ -172,7 +215,8 @@ def triplet_search(
     """Triplet query ⟨s, p, o⟩ on the scene graph (paper §3.4, ALGORITHMS.md §6).
 
     A (subject, object) candidate pair qualifies only along an existing DIRECTED edge
-    (``src`` = subject, ``dst`` = object) at the same level, with subject score >=
+    (``src`` = subject, ``dst`` = object) at the same level (or, ours, when there is none, the
+    inter-object edge between the two candidates' top-level ancestors), with subject score >=
     ``subject_min``, object score >= ``object_min`` and relation (cosine of ``predicate`` with the
     edge embedding) >= ``relation_min``. Pairs rank by (subject, object, relation) descending; the
     result holds up to 3 distinct subjects whose score is within ``subject_margin`` of the best
@@ -200,11 +244,12 @@ def triplet_search(
         for lv, s, d, r in zip(edges["level"].to_numpy(), edges["src"].to_numpy(), edges["dst"].to_numpy(), rel):
             edge_of[(int(lv), int(s), int(d))] = float(r)
     pairs = []
+    top = _top_ancestor(hierarchy.parents)
     for sm in subs:
         for om in objs:
-            key = (sm.level, sm.cluster, om.cluster)
-            if sm.level == om.level and sm.cluster != om.cluster and key in edge_of:
-                pairs.append((sm, om, edge_of[key]))
+            r = _pair_relation(sm, om, edge_of, top, len(features))
+            if r is not None:
+                pairs.append((sm, om, r))
     pairs.sort(key=lambda p: (-p[0].score, -p[1].score, -p[2], p[0].level, p[0].cluster, p[1].cluster))
     ok = [
         p for p in pairs if p[0].score >= cfg.subject_min and p[1].score >= cfg.object_min and p[2] >= cfg.relation_min

@@ -102,10 +102,25 @@ def test_a_single_candidate_is_kept_and_small_roots_are_dropped():
     l3 = np.r_[np.zeros(100, int), np.ones(50, int)]  # object 1 has exactly 50 Gaussians: dropped
     h = hierarchy_from_labels(np.stack([l3, l3, l3]))
     feats = [np.stack([unit(AX["mug"] + AX["x"]), unit(AX["mug"])])] * 3
-    r = tree_search(AX["mug"], feats, h)
+    absolute = replace(QueryConfig(), size_reference=0)
+    r = tree_search(AX["mug"], feats, h, absolute)
     assert [(m.level, m.cluster) for m in r.matches] == [(3, 0)]
-    r = tree_search(AX["mug"], feats, h, replace(QueryConfig(), min_root_size=100))
+    r = tree_search(AX["mug"], feats, h, replace(absolute, min_root_size=100))
     assert r.matches == () and r.gaussians.size == 0
+
+
+def test_root_sizes_scale_with_the_scene_and_are_the_papers_at_the_reference_scale():
+    l3 = np.r_[np.zeros(100, int), np.ones(50, int)]  # 150 kept Gaussians, object 1 has 50
+    h = hierarchy_from_labels(np.stack([l3, l3, l3]))
+    feats = [np.stack([unit(AX["mug"] + AX["x"]), unit(AX["mug"])])] * 3
+    # default: 50 x 150 / 1e6 = 0.0075 Gaussians; the 50-Gaussian mug is reachable and scores best
+    assert [(m.level, m.cluster) for m in tree_search(AX["mug"], feats, h).matches] == [(3, 1)]
+    # a scene of the reference size uses the paper's 50: the mug (exactly 50) is dropped
+    r = tree_search(AX["mug"], feats, h, replace(QueryConfig(), size_reference=150))
+    assert [(m.level, m.cluster) for m in r.matches] == [(3, 0)]
+    # twice the reference size: roots need > 25 Gaussians of this 150 (the scene counts as half)
+    r = tree_search(AX["mug"], feats, h, replace(QueryConfig(), size_reference=300))
+    assert [(m.level, m.cluster) for m in r.matches] == [(3, 1)]
 
 
 def test_children_under_one_percent_of_the_parent_are_ignored():
@@ -143,7 +158,7 @@ def test_tree_search_matches_the_recursive_reference_on_random_hierarchies(seed)
     f1 = f2[h.parents[0]] + 0.6 * rng.normal(size=(len(h.sizes[0]), d))
     feats = [f1.astype(np.float32), f2.astype(np.float32), f3.astype(np.float32)]
     text = rng.normal(size=d).astype(np.float32)
-    cfg = QueryConfig(min_root_size=200, top_roots=6, keep_roots=4, min_child_fraction=0.05)
+    cfg = QueryConfig(min_root_size=200, top_roots=6, keep_roots=4, min_child_fraction=0.05, size_reference=0)
     r = tree_search(text, feats, h, cfg)
     ref, gauss = tree_search_ref(
         text, feats, h.labels, h.parents, h.sizes,
@@ -233,8 +248,32 @@ def test_triplet_candidates_drop_clusters_of_at_most_300_gaussians():
     f = np.stack([unit(table), unit(mug), unit(mug + 0.3 * AX["x"])])
     on = unit(np.eye(4)[0])
     edges = pd.DataFrame({"level": [3, 3], "src": [1, 2], "dst": [0, 0], "embedding": [on, on]})
-    r = triplet_search(mug, on, table, [f, f, f], h, edges)
+    r = triplet_search(mug, on, table, [f, f, f], h, edges, replace(QueryConfig(), size_reference=0))
     assert [m.cluster for m in r.matches] == [2]
+    # scaled (the default): 300 x 1100 / 1e6 Gaussians; the 300-Gaussian mug that fits best is reachable
+    assert [m.cluster for m in triplet_search(mug, on, table, [f, f, f], h, edges).matches] == [1]
+    # at the reference scale the paper's 300 holds again
+    r = triplet_search(mug, on, table, [f, f, f], h, edges, replace(QueryConfig(), size_reference=1100))
+    assert [m.cluster for m in r.matches] == [2]
+
+
+def test_a_subject_found_as_a_part_pairs_through_its_objects_inter_object_edge():
+    # objects: 0 table (400), 1 book (400) whose cover (level-1/2 cluster 1, 300 Gaussians) scores
+    # above the whole book, so the tree search ends at the cover; edges exist only at level 3
+    l3 = np.repeat(np.arange(2), 400)
+    l1 = np.r_[np.zeros(400, int), np.ones(300, int), np.full(100, 2)]
+    h = hierarchy_from_labels(np.stack([l1, l1, l3]))
+    book, table = AX["mug"], AX["table"]
+    f1 = np.stack([unit(table), unit(book), unit(AX["x"])])
+    f3 = np.stack([unit(table), unit(book + 0.5 * AX["x"])])
+    on = unit(np.eye(4)[0])
+    edges = pd.DataFrame({"level": [3], "src": [1], "dst": [0], "embedding": [on]})
+    r = triplet_search(book, on, table, [f1, f1, f3], h, edges)
+    assert r.mode == "triplet" and [(m.level, m.cluster) for m in r.matches] == [(2, 1)]  # level 1 only ties it
+    assert [(m.level, m.cluster) for m in r.objects] == [(3, 0)] and r.relations == (1.0,)
+    assert r.gaussians.tolist() == list(range(400, 700))
+    # the paper's rule alone (same level only) finds no pair: the best subject alone
+    assert triplet_search(book, on, table, [f1, f1, f3], h, edges.assign(level=[2])).mode == "triplet_subject_only"
 
 
 def test_triplet_query_without_edges_returns_the_best_subject():
