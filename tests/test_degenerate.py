@@ -275,7 +275,7 @@ def test_a_single_object_has_no_inter_object_edges_and_explains_its_undefined_re
     assert not (e["level"] == 3).any()
     assert r.value("3dssg", "object_recall", 5) == 1.0 and r.value("scannet_19", "miou") == 1.0
     nan = undefined(r)
-    assert set(nan) == {("3dssg", "predicate_recall"), ("3dssg", "triplet_recall"), ("3dssg", "triplet_recall_all_edges")}
+    assert set(nan) == {("3dssg", m) for m in ("predicate_recall", "triplet_recall", "triplet_recall_all_edges")}
     assert nan[("3dssg", "predicate_recall")] == "fewer than two GT objects: no object pairs"
 
 

@@ -23,7 +23,7 @@ def test_ablation_facts_cover_the_five_ablations_and_name_known_variants():
 
 
 def test_moves_like_paper_compares_signs_and_is_undefined_for_nan():
-    rofa_pred5 = next(f for f in ABLATION_FACTS if f.ablation == "rofa" and f.metric == "predicate_recall" and f.k == 5.0)
+    rofa_pred5 = next(f for f in ABLATION_FACTS if (f.ablation, f.metric, f.k) == ("rofa", "predicate_recall", 5.0))
     assert rofa_pred5.direction == 0
     assert moves_like_paper(rofa_pred5, 0.87, 0.87) is True and moves_like_paper(rofa_pred5, 0.86, 0.87) is False
     mwp = ABLATION_FACTS[0]

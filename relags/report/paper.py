@@ -93,7 +93,9 @@ ABLATION_FACTS: tuple[AblationFact, ...] = (
                         ("predicate_recall", 3.0, (0.75, 0.77)), ("predicate_recall", 5.0, (0.85, 0.87)))
     ),  # fmt: skip
     # ROFA: Base+M. -> Full
-    AblationFact("rofa", "rofa_off", "default", "lerf", "miou", None, -1, (0.6204, 0.6436), "tab:ablation_LeRF_full (LERF-OVS: Base+M. vs Full)"),
+    AblationFact(
+        "rofa", "rofa_off", "default", "lerf", "miou", None, -1, (0.6204, 0.6436), "tab:ablation_LeRF_full (LERF-OVS: Base+M. vs Full)"
+    ),
     *(
         AblationFact("rofa", "rofa_off", "default", "3dssg", m, k, d, v, _SUPP_SG)
         for m, k, d, v in (("object_recall", 5.0, -1, (0.65, 0.68)), ("object_recall", 10.0, -1, (0.75, 0.79)),
@@ -101,7 +103,9 @@ ABLATION_FACTS: tuple[AblationFact, ...] = (
     ),  # fmt: skip
     # tau_lang: the mean LERF mIoU peaks at 3 (1: 60.78, 2: 62.22, 3: 64.36, 4: 63.07)
     *(
-        AblationFact("tau_lang", f"tau_lang_{t}", "tau_lang_3", "lerf", "miou", None, -1, (v, 0.6436), "tab:ablation_LeRF_BA (tau_lang on LERF-OVS)")
+        AblationFact(
+            "tau_lang", f"tau_lang_{t}", "tau_lang_3", "lerf", "miou", None, -1, (v, 0.6436), "tab:ablation_LeRF_BA (tau_lang on LERF-OVS)"
+        )
         for t, v in ((1, 0.6078), (2, 0.6222), (4, 0.6307))
     ),
     # multi-hierarchy: w/o MH 0.54 vs 0.56 (relation-guided segmentation); part queries in ours
@@ -110,7 +114,7 @@ ABLATION_FACTS: tuple[AblationFact, ...] = (
     # relation guidance: a query concatenated from the triplet text (THGS 0.29) vs the triplet search (0.56)
     AblationFact("relation_guidance", None, "default", "scannetpp", "miou", None, -1, (0.29, 0.56),
                  "Tab. 4, tab:relation_seg (THGS, given the concatenated triplet text)",
-                 "benchmarks/queries.py: disambiguating relation queries, triplet vs concatenated / plain subject text"),  # fmt: skip
+                 "benchmarks/queries.py: disambiguating relation queries, triplet vs concatenated / plain text"),  # fmt: skip
 )
 """The paper's ablation directions, one row per (ablation, metric): the one place the report reads them."""
 
