@@ -105,6 +105,7 @@ class GraphConfig:
 
     source: str = F("gnn", "'gnn' (pretrained ONNX graph transformer) or 'llm' (Set-of-Mark lifting).")
     model: str = F("", "ONNX model path; empty = the model shipped with the package.")
+    precision: str = F("int8", "GNN inference: 'int8' (its dynamically quantised copy, ~2-3x faster on the CPU, same held-out recall) or 'fp32'.")
     candidate_gap: float = F(5.0, "Candidate edges join clusters whose OBB gap is < this.")
     sor_neighbors: int = F(20, "Statistical outlier removal before box fitting: neighbours.")
     sor_std: float = F(2.0, "Statistical outlier removal: standard-deviation ratio.")
@@ -135,11 +136,12 @@ class QueryConfig:
         "'cosine' or 'lerf'.",
     )
     top_roots: int = F(10, "Root candidates taken at the top level.")
-    min_root_size: int = F(50, "Roots of <= this many Gaussians are dropped.")
+    min_root_size: int = F(50, "Roots of <= this many Gaussians are dropped (at the size_reference scale).")
     keep_roots: int = F(5, "Best roots kept after the size filter.")
     min_child_fraction: float = F(0.01, "Children under this fraction of the parent's size are ignored.")
     triplet_top: int = F(10, "Subject/object candidates per triplet query.")
-    triplet_min_size: int = F(300, "Triplet candidates of <= this many Gaussians are dropped.")
+    triplet_min_size: int = F(300, "Triplet candidates of <= this many Gaussians are dropped (at the size_reference scale).")
+    size_reference: int = F(1_000_000, "Kept Gaussians of the scenes the paper's min_root_size/triplet_min_size are for; a scene of n kept Gaussians uses them × n / size_reference (ours, docs/evaluation.md, Queries); 0 = absolute sizes.")
     subject_min: float = F(0.55, "Minimum subject similarity for a triplet pair.")
     object_min: float = F(0.55, "Minimum object similarity for a triplet pair.")
     relation_min: float = F(0.4, "Minimum predicate–edge similarity for a triplet pair.")

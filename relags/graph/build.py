@@ -197,7 +197,7 @@ def build_scene_graph(scene, hierarchy, lift, cfg, encoder, *, model=None, camer
         if model is None:
             from relags.graph.predict import GraphModel
 
-            model = GraphModel.load(cfg.model or None)
+            model = GraphModel.load(cfg.model or None, precision=cfg.precision)
         names = model.predicates or PREDICATES_3DSSG
         pred_emb = predicate_embeddings(encoder, names)
         reference = (getattr(model, "meta", None) or {}).get("descriptors") == "reference"  # an imported authors' GNN
