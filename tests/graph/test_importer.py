@@ -120,7 +120,7 @@ def test_onnxruntime_output_of_the_import_equals_the_torch_module_within_1e_5(im
     assert meta["imported"]["onnx_vs_torch_max_abs_diff"] <= 1e-5
     net = AuthorsEdgeNet(config_from_state(state)).eval()
     net.load_state_dict(to_ours(state, config_from_state(state))[0])
-    model = GraphModel.load(onnx_path, threads=1)
+    model = GraphModel.load(onnx_path, threads=1, precision="fp32")  # the export itself (int8 is a lossy copy)
     for m, e in ((2, 2), (13, 40), (57, 400)):  # dynamic node and edge counts
         g = _graph(m, e, 768, seed=m)
         with torch.no_grad():
