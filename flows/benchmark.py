@@ -223,7 +223,12 @@ def collect_run(plan: BenchmarkPlan, records: Sequence[StageRecord], failures: S
     (variant, dataset, scene, task, metric, k); it depends only on the results, never on how or
     where they were computed, so two runs of the same plan give the same bytes.
     """
+    from flows.rerun import results_key, unchanged_run
+
     run_dir = plan.run_dir
+    key = results_key(plan, failures)
+    if all(r.action == "cached" for r in records) and unchanged_run(run_dir, key):  # same results: leave it as it is
+        return RunSummary(run_dir, tuple(records), tuple(failures), wall_s, len(plan.specs), {**dict(info or {}), "unchanged": True})
     run_dir.mkdir(parents=True, exist_ok=True)
     failed = {(f.scene, f.variant) for f in failures}
     ok = [s for s in plan.specs if (s.scene, s.variant) not in failed]
@@ -263,6 +268,7 @@ def collect_run(plan: BenchmarkPlan, records: Sequence[StageRecord], failures: S
             "stage_seconds": summary.stage_seconds,
             "overhead_s": wall_s - summary.stage_seconds,
             "finished_at": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+            "results_key": key,
             **dict(info or {}),
         },
     )
@@ -509,11 +515,15 @@ def run_plan(
         export: also write each scene's annotations (the annotate flow).
     """
     from flows.progress import StageProgress
+    from flows.rerun import plan_is_current
     from flows.runner import dask_cluster, ensure_api_server, prefect_environment, task_runner, warm_workers
 
     say = echo or log.info
     total = sum(len(s.stages) + export for s in plan.specs)
-    if in_process:
+    idle = not (in_process or force or export) and plan_is_current(plan)
+    if idle:
+        say(f"nothing to compute: every stage of the {len(plan.specs)} scene runs is current (no Prefect, no Dask)")
+    if in_process or idle:
         with StageProgress(total, show_progress) as bar:
             return run_in_process(plan, force, bar.tick, export)
     prefect_environment()
@@ -521,8 +531,8 @@ def run_plan(
     gpu = any(s.config_obj().render.device.startswith("cuda") for s in plan.specs)
     with dask_cluster(workers, address, slurm, gpu=gpu) as info:
         _quiet()
-        say(f"Dask dashboard: {info.dashboard or 'n/a'} (scheduler {info.address}, {info.workers or '?'} workers)")
-        if info.kind == "local":
+        say(f"Dask dashboard: {info.dashboard or 'n/a'} (scheduler {info.address}, {info.workers} workers)")
+        if info.workers:
             cfgs = [s.config_obj() for s in plan.specs]
             warm_workers(info, tuple(sorted({c.encoder.text for c in cfgs} | {c.encoder.predicate for c in cfgs})))
         with StageProgress(total, show_progress) as bar:

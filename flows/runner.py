@@ -9,11 +9,13 @@ Dask, three ways:
 
 - default: a ``LocalCluster`` with one single-threaded worker process per core (``--workers N``);
   numba and BLAS use one thread inside each worker so N workers do not oversubscribe N cores;
-- ``--address tcp://host:8786``: an existing scheduler (workers started by ``dask worker``);
-- ``--slurm``: a ``dask_jobqueue.SLURMCluster`` (``pip install dask-jobqueue``) with one
-  single-core job per worker; queue, account, memory and walltime come from the environment
-  variables ``RELAGS_SLURM_QUEUE``, ``RELAGS_SLURM_ACCOUNT``, ``RELAGS_SLURM_MEMORY`` (default
-  ``8GB``) and ``RELAGS_SLURM_WALLTIME`` (default ``04:00:00``).
+- ``--address tcp://host:8786``: an existing scheduler (workers started by ``dask worker``); the
+  run waits up to ``RELAGS_WORKER_TIMEOUT`` seconds (default 60) for a worker and refuses workers
+  whose relags, numba, torch or onnxruntime versions differ from this process's
+  (:mod:`flows.cluster`);
+- ``--slurm``: a ``dask_jobqueue.SLURMCluster`` with one single-core job per worker; queue,
+  account, memory, walltime and the job script's prologue come from ``RELAGS_SLURM_*`` variables
+  or the settings file (:func:`flows.cluster.slurm_settings`).
 
 When ``render.device`` is ``cuda`` every local worker advertises ``resources={"GPU": 1}`` and the
 rasterising stages ask for it, so at most one GPU stage runs per worker.
@@ -118,12 +120,21 @@ def dask_cluster(
         memory_limit: per-worker memory limit of a local cluster (Dask's default when None).
     """
     logging.getLogger("distributed").setLevel(logging.WARNING)  # scheduler chatter is not the user's business
+    from flows.cluster import connect, slurm_cluster
+
     if address:
-        yield ClusterInfo(address, _dashboard_of(address), 0, "address")
+        n, dashboard = connect(address, float(os.environ.get("RELAGS_WORKER_TIMEOUT", "60")))
+        yield ClusterInfo(address, dashboard, n, "address")
         return
     n = workers or default_workers()
     if slurm:
-        cluster = _slurm_cluster(n)
+        env = {**SINGLE_THREAD_ENV, "PREFECT_API_URL": os.environ.get("PREFECT_API_URL", "")}
+        cluster, settings = slurm_cluster(n, env)
+        try:
+            n, _ = connect(cluster.scheduler_address, settings.start_timeout_s)
+        except BaseException:
+            cluster.close()
+            raise
         kind = "slurm"
     else:
         from distributed import LocalCluster
@@ -146,37 +157,6 @@ def dask_cluster(
         yield ClusterInfo(cluster.scheduler_address, cluster.dashboard_link or "", n, kind, cluster)
     finally:
         cluster.close()
-
-
-def _dashboard_of(address: str) -> str:
-    try:
-        from distributed import Client
-
-        with Client(address, timeout=10) as c:
-            return c.dashboard_link or ""
-    except Exception:  # the dashboard is informational only
-        return ""
-
-
-def _slurm_cluster(n: int):
-    try:
-        from dask_jobqueue import SLURMCluster
-    except ImportError:
-        from relags.errors import ConfigError
-
-        raise ConfigError(None, "--slurm needs dask-jobqueue: pip install dask-jobqueue") from None
-    cluster = SLURMCluster(
-        cores=1,
-        processes=1,
-        memory=os.environ.get("RELAGS_SLURM_MEMORY", "8GB"),
-        walltime=os.environ.get("RELAGS_SLURM_WALLTIME", "04:00:00"),
-        queue=os.environ.get("RELAGS_SLURM_QUEUE") or None,
-        account=os.environ.get("RELAGS_SLURM_ACCOUNT") or None,
-        job_script_prologue=[f"export {k}={v}" for k, v in SINGLE_THREAD_ENV.items()]
-        + [f"export PREFECT_API_URL={os.environ.get('PREFECT_API_URL', '')}"],
-    )
-    cluster.scale(jobs=n)
-    return cluster
 
 
 def task_runner(info: ClusterInfo):

@@ -170,5 +170,11 @@ def _chain_run_name() -> str:
     retry_condition_fn=retry_if_transient,
 )
 def chain_task(spec: SceneSpec, stages: tuple[str, ...], force: bool = False) -> ChainResult:
-    """Run consecutive ``stages`` of ``spec``'s scene in one task (see :func:`run_chain`)."""
+    """Run consecutive ``stages`` of ``spec``'s scene in one task (see :func:`run_chain`); on a
+    worker whose package versions differ from the client's, fail with that line instead."""
+    from flows.cluster import guard_line
+
+    mismatch = guard_line()
+    if mismatch:
+        raise StageFailed(stages[0], "ClusterError", mismatch)
     return run_chain(spec, stages, force)

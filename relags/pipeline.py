@@ -520,6 +520,14 @@ def _is_cached(ctx: StageContext, st: Stage, key: str) -> bool:
     return all(A.artifact_has_stage(ctx.out, name, st.name, key) for name in st.writes)
 
 
+def stage_is_current(ctx: StageContext, name: str) -> bool:
+    """Whether :func:`run_stage` would skip ``name`` as cached (its outputs in ``ctx.out`` carry
+    its current key). Computes nothing; writes only the scene's ``config.yaml``, as every stage does."""
+    if ctx.out is None or A.read_manifest(ctx.out) is None:
+        return False
+    return _is_cached(ctx, get_stage(name), stage_keys(ctx, upto=name)[name])
+
+
 def _write_outputs(ctx: StageContext, st: Stage, key: str, frames: dict[str, pd.DataFrame]) -> list[str]:
     man = _manifest(ctx)
     paths = []

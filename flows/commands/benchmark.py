@@ -40,9 +40,10 @@ def register(app: typer.Typer) -> None:
         )
         summary = run_plan(plan, workers=workers, address=address, slurm=slurm, in_process=in_process, force=force, show_progress=progress, echo=typer.echo)
         if report:
-            from relags.report import write_report
+            from relags.report.cache import write_report_cached
 
-            typer.echo(f"report: {write_report(summary.run_dir)}")
+            html, redrawn = write_report_cached(summary.run_dir)
+            typer.echo(f"report: {html}" + ("" if redrawn else " (current, not redrawn)"))
         typer.echo(f"run folder: {summary.run_dir}")
         typer.echo(summary_line(summary))
         if summary.n_failed:

@@ -31,7 +31,7 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Synthesise a small dataset if absent, benchmark it with the ablations, print the report path."""
         from flows.benchmark import build_plan, resolve_variants, run_plan, summary_line
-        from relags.report import write_report
+        from relags.report.cache import write_report_cached
 
         root = root or out / "data"
         if not (root / "manifest.yaml").is_file():
@@ -42,6 +42,7 @@ def register(app: typer.Typer) -> None:
         plan = build_plan("synthetic", root, out, None, resolve_variants([v for v in variants.split(",") if v]), run_id="demo")
         summary = run_plan(plan, workers=workers, in_process=in_process, show_progress=progress, echo=typer.echo)
         typer.echo(summary_line(summary))
-        typer.echo(f"report: {write_report(summary.run_dir)}")
+        html, redrawn = write_report_cached(summary.run_dir)
+        typer.echo(f"report: {html}" + ("" if redrawn else " (current, not redrawn)"))
         if summary.n_failed:
             raise typer.Exit(1)

@@ -1,0 +1,63 @@
+"""Reruns that cost nothing: a plan whose every stage is current runs without Prefect or Dask, and a
+run folder that already holds exactly these results is left as it is.
+
+- :func:`plan_is_current`: every stage of every (scene, variant) would be skipped as cached
+  (:func:`relags.pipeline.stage_is_current`); the run then goes through the in-process path,
+  which only reads manifests, instead of starting an API server, a cluster and its workers.
+- :func:`results_key`: a hash of what a run folder is made of (the plan's identity, every scene's
+  stage keys and the bytes of its ``metrics.parquet`` and ``timings.parquet``, the failures). It
+  is stored in ``run.json``; a rerun that computed nothing and finds the same key there leaves the
+  folder untouched, so its report stays current too (:func:`relags.report.cache.write_report_cached`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import Sequence
+
+from relags import artifacts as A
+from relags.pipeline import stage_is_current
+
+
+def plan_is_current(plan) -> bool:
+    """Whether nothing of ``plan`` (a :class:`flows.benchmark.BenchmarkPlan`) needs computing."""
+    for spec in plan.specs:
+        ctx = spec.context()
+        if not all(stage_is_current(ctx, name) for name in spec.stages):
+            return False
+    return True
+
+
+def _file_hash(path: Path) -> str | None:
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+    except FileNotFoundError:
+        return None
+
+
+def results_key(plan, failures: Sequence) -> str:
+    """Hash of the results a run folder of ``plan`` holds (see the module docstring)."""
+    rows = []
+    for s in plan.specs:
+        man = A.read_manifest(s.out) or {}
+        keys = {k: v.get("key") for k, v in sorted(man.get("stages", {}).items()) if v.get("status") == "done"}
+        files = {n: _file_hash(A.artifact_path(s.out, n)) for n in ("metrics", "timings")}
+        rows.append([s.label, str(s.out), keys, files])
+    ident = {"run_id": plan.run_id, "dataset": plan.dataset, "root": str(plan.root), "out": str(plan.out)}
+    return A.hash_json({**ident, "variants": {k: list(v) for k, v in plan.variants.items()}, "rows": rows,
+                        "failures": sorted([f.scene, f.variant, f.stage, f.error, f.reason] for f in failures)})  # fmt: skip
+
+
+def unchanged_run(run_dir: Path, key: str) -> dict | None:
+    """The ``run.json`` of ``run_dir`` when it is a finished run with results ``key`` (else None)."""
+    try:
+        info = json.loads((run_dir / "run.json").read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(info, dict) or info.get("results_key") != key:
+        return None
+    if not all(A.artifact_path(run_dir, n).exists() for n in ("metrics", "timings", "failures")):
+        return None
+    return info
