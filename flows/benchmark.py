@@ -28,9 +28,8 @@ from typing import Iterable, Mapping, Sequence
 
 import pandas as pd
 import yaml
-from prefect import flow
 
-from flows.tasks import SceneSpec
+from flows.spec import SceneSpec
 from relags import artifacts as A
 from relags.datasets.base import SceneRef, check_inside_root, check_relative, get_adapter
 from relags.errors import ConfigError, InputError
@@ -448,10 +447,20 @@ def _progress_of(run_id: str):
     return _PROGRESS.get(run_id)
 
 
-@flow(name="relags-benchmark", log_prints=False, validate_parameters=False)
-def benchmark_flow(plan: BenchmarkPlan, force: bool = False, export: bool = False):
+def _benchmark_flow_fn(plan: BenchmarkPlan, force: bool = False, export: bool = False):
     """Fan the plan's (scene, variant) chains out on the task runner; returns (records, failures)."""
     return _benchmark_body(plan, force, _progress_of(plan.run_id), export)
+
+
+def __getattr__(name: str):
+    """``benchmark_flow``, the Prefect flow ``relags-benchmark``, made on first use: importing
+    Prefect costs seconds that planning and a rerun with nothing to compute do not need."""
+    if name != "benchmark_flow":
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    from prefect import flow
+
+    globals()["benchmark_flow"] = f = flow(name="relags-benchmark", log_prints=False, validate_parameters=False)(_benchmark_flow_fn)
+    return f
 
 
 def run_benchmark_flow(
@@ -460,7 +469,9 @@ def run_benchmark_flow(
     """Run the plan as the Prefect flow ``relags-benchmark`` (``relags-annotate`` with ``export``)
     on ``task_runner`` and collect it into the run folder."""
     name = "relags-annotate" if export else "relags-benchmark"
-    f = benchmark_flow.with_options(name=name, task_runner=task_runner, flow_run_name=f"{plan.dataset}-{plan.run_id}")
+    from flows import benchmark as this
+
+    f = this.benchmark_flow.with_options(name=name, task_runner=task_runner, flow_run_name=f"{plan.dataset}-{plan.run_id}")
     with output_lock(plan):
         _PROGRESS[plan.run_id] = progress
         t0 = time.perf_counter()
@@ -515,15 +526,18 @@ def run_plan(
         export: also write each scene's annotations (the annotate flow).
     """
     from flows.progress import StageProgress
-    from flows.rerun import plan_is_current
+    from flows.rerun import current_records
     from flows.runner import dask_cluster, ensure_api_server, prefect_environment, task_runner, warm_workers
 
     say = echo or log.info
     total = sum(len(s.stages) + export for s in plan.specs)
-    idle = not (in_process or force or export) and plan_is_current(plan)
-    if idle:
+    t0 = time.perf_counter()
+    cached = None if (in_process or force or export) else current_records(plan)
+    if cached is not None:
         say(f"nothing to compute: every stage of the {len(plan.specs)} scene runs is current (no Prefect, no Dask)")
-    if in_process or idle:
+        with output_lock(plan):
+            return collect_run(plan, cached, plan.failures, time.perf_counter() - t0, {"executor": "cached"})
+    if in_process:
         with StageProgress(total, show_progress) as bar:
             return run_in_process(plan, force, bar.tick, export)
     prefect_environment()

@@ -1,9 +1,9 @@
 """Reruns that cost nothing: a plan whose every stage is current runs without Prefect or Dask, and a
 run folder that already holds exactly these results is left as it is.
 
-- :func:`plan_is_current`: every stage of every (scene, variant) would be skipped as cached
-  (:func:`relags.pipeline.stage_is_current`); the run then goes through the in-process path,
-  which only reads manifests, instead of starting an API server, a cluster and its workers.
+- :func:`current_records`: every stage of every (scene, variant) would be skipped as cached
+  (:func:`relags.pipeline.stage_is_current`); the run then only collects the run folder, instead
+  of starting an API server, a cluster and its workers.
 - :func:`results_key`: a hash of what a run folder is made of (the plan's identity, every scene's
   stage keys and the bytes of its ``metrics.parquet`` and ``timings.parquet``, the failures). It
   is stored in ``run.json``; a rerun that computed nothing and finds the same key there leaves the
@@ -18,16 +18,20 @@ from pathlib import Path
 from typing import Sequence
 
 from relags import artifacts as A
-from relags.pipeline import stage_is_current
+from relags.pipeline import StageRecord, stage_is_current, stage_keys
 
 
-def plan_is_current(plan) -> bool:
-    """Whether nothing of ``plan`` (a :class:`flows.benchmark.BenchmarkPlan`) needs computing."""
+def current_records(plan) -> list[StageRecord] | None:
+    """One 'cached' record per stage of ``plan`` (a :class:`flows.benchmark.BenchmarkPlan`) when
+    every stage of every (scene, variant) is current; None as soon as one needs computing."""
+    records = []
     for spec in plan.specs:
         ctx = spec.context()
-        if not all(stage_is_current(ctx, name) for name in spec.stages):
-            return False
-    return True
+        for name in spec.stages:
+            if not stage_is_current(ctx, name):
+                return None
+            records.append(StageRecord(spec.scene, name, stage_keys(ctx, upto=name)[name], "cached", 0.0, 0.0, {}, ()))
+    return records
 
 
 def _file_hash(path: Path) -> str | None:

@@ -15,8 +15,7 @@ from __future__ import annotations
 
 import errno
 import logging
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass
 
 from flows.runner import prefect_environment
 
@@ -25,57 +24,13 @@ prefect_environment()  # analytics off and PREFECT_HOME before Prefect reads its
 from prefect import task  # noqa: E402
 from prefect.cache_policies import NONE  # noqa: E402
 
-from relags.config import RunConfig, load_config
-from relags.datasets.base import SceneInputs
+from flows.spec import SceneSpec
 from relags.errors import InputError
-from relags.pipeline import StageRecord, make_context, run_stage
+from relags.pipeline import StageRecord, run_stage
 
 log = logging.getLogger(__name__)
 
 TRANSIENT_ERRNOS = {errno.EAGAIN, errno.EBUSY, errno.ETIMEDOUT, errno.ECONNRESET, errno.ECONNREFUSED, errno.EINTR}
-
-
-@dataclass(frozen=True)
-class SceneSpec:
-    """One (scene, variant) to run: picklable, small.
-
-    Attributes:
-        inputs: the scene's input paths.
-        out: the scene's artifact folder.
-        dataset: dataset name.
-        variant: variant name.
-        config: optional YAML config path.
-        overrides: ``stage.field=value`` overrides (the global ``--set`` ones, then the variant's).
-        stages: the stages to run, in order.
-        donors: artifact folders of the same scene under earlier variants (stages with equal keys
-            are copied from there, see :func:`relags.pipeline.run_stage`).
-    """
-
-    inputs: SceneInputs
-    out: Path
-    dataset: str
-    variant: str = "default"
-    config: str | None = None
-    overrides: tuple[str, ...] = ()
-    stages: tuple[str, ...] = field(default=())
-    donors: tuple[Path, ...] = ()
-
-    @property
-    def scene(self) -> str:
-        return self.inputs.ref.name
-
-    @property
-    def label(self) -> str:
-        return f"{self.dataset}/{self.scene}" + ("" if self.variant == "default" else f"@{self.variant}")
-
-    def config_obj(self) -> RunConfig:
-        return load_config(self.config, self.overrides)
-
-    def context(self):
-        """A fresh :class:`relags.pipeline.StageContext` for this spec."""
-        return make_context(
-            self.inputs, self.config_obj(), self.out, dataset=self.dataset, variant=self.variant, stages=self.stages, donors=self.donors
-        )
 
 
 def is_transient(exc: BaseException) -> bool:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
+import functools
 import hashlib
 import json
 import logging
@@ -408,6 +409,11 @@ def stage_key(stage: str, config: Mapping[str, Any], upstream: Iterable[str]) ->
 
 def package_versions() -> dict[str, str]:
     """Versions of Python and the packages whose behaviour the outputs depend on."""
+    return dict(_package_versions())
+
+
+@functools.lru_cache(maxsize=1)
+def _package_versions() -> dict[str, str]:  # reading the distributions' metadata costs ~20 ms per scene
     out = {"python": platform.python_version()}
     for name in ("relags", "numpy", "pandas", "pyarrow", "numba", "scipy", "onnxruntime", "pycut-pursuit"):
         try:

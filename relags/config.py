@@ -237,11 +237,17 @@ def save_config(cfg: Any, path: str | Path) -> None:
 
     Through :func:`relags.io._atomic.atomic_write`: a unique ``.<name>.*.tmp`` beside the target,
     fsynced, then renamed, so two concurrent writers never share a temporary file and a killed one
-    leaves only a name that :func:`relags.artifacts.remove_temp_files` sweeps.
+    leaves only a name that :func:`relags.artifacts.remove_temp_files` sweeps. A file that already
+    holds the same text is left alone (a cached rerun writes nothing).
     """
     from relags.io._atomic import atomic_write
 
     text = yaml.safe_dump(to_dict(cfg), sort_keys=False)  # encode first: a bad value leaves no file
+    try:
+        if Path(path).read_text(encoding="utf-8") == text:
+            return
+    except (OSError, UnicodeDecodeError):
+        pass
     with atomic_write(path, "w") as fh:
         fh.write(text)
 

@@ -444,6 +444,14 @@ class StageRecord:
 
 
 def _input_hash(ctx: StageContext, name: str) -> Any:
+    """Content hash of one input, computed once per context (every stage's key chains them)."""
+    done = ctx.memo.setdefault("input_hash", {})
+    if name not in done:
+        done[name] = _hash_input(ctx, name)
+    return done[name]
+
+
+def _hash_input(ctx: StageContext, name: str) -> Any:
     inp = ctx.inputs
     if name == "gt":
         return {k: A.hash_path(v, ctx.hash_memo) for k, v in sorted(inp.gt.items())}
@@ -494,10 +502,10 @@ def stage_keys(ctx: StageContext, upto: str | None = None) -> dict[str, str]:
     """Cache keys of the stages up to ``upto`` (all when None), chained in order."""
     man = _manifest(ctx)
     keys, prev = {}, []
+    cfgd = to_dict(ctx.cfg)
     for st in STAGES:
         ins = {n: _input_hash(ctx, n) for n in st.inputs}
         man["input_hashes"].update({n: v for n, v in ins.items()})
-        cfgd = to_dict(ctx.cfg)
         conf = {s: cfgd[s] for s in st.config}
         if st.name == "evaluate":
             conf = {**conf, "dataset": ctx.dataset, "variant": ctx.variant, "config_hash": config_hash(ctx.cfg)}
