@@ -1,4 +1,5 @@
 # Two commands: `make demo` and `make test`. Each sets up .venv when missing.
+# `make test-cluster`: the SLURM test on a single-node SLURM from Debian's packages (cluster-setup installs them).
 SHELL := /bin/bash
 PY ?= python3
 VENV := .venv
@@ -10,7 +11,7 @@ export HF_HUB_OFFLINE := 1
 export TRANSFORMERS_OFFLINE := 1
 export NUMBA_CACHE_DIR := $(CURDIR)/.cache/numba
 
-.PHONY: setup demo test clean
+.PHONY: setup demo test clean cluster-setup test-cluster
 
 setup: $(STAMP)
 
@@ -30,7 +31,14 @@ demo: setup
 	$(BIN)/relags demo
 
 test: setup
-	$(BIN)/python -m pytest -m "not gpu and not slow" $(PYTEST_ARGS)
+	$(BIN)/python -m pytest -m "not gpu and not slow and not cluster" $(PYTEST_ARGS)
+
+cluster-setup:
+	@for t in munged slurmctld slurmd sbatch sacct; do command -v $$t >/dev/null || test -x /usr/sbin/$$t || missing=1; done; \
+	if [ -n "$$missing" ]; then apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends slurm-wlm munge; fi
+
+test-cluster: setup cluster-setup
+	$(BIN)/python -m pytest -m cluster tests/cluster $(PYTEST_ARGS)
 
 clean:
 	rm -rf $(VENV) .cache

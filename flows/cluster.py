@@ -149,9 +149,9 @@ class SlurmSettings:
         walltime: time limit per job, ``HH:MM:SS`` (``RELAGS_SLURM_WALLTIME`` / ``slurm.walltime``).
         prologue: shell lines run in each job before the worker starts, ``;``-separated, e.g.
             ``source /opt/relags/.venv/bin/activate`` (``RELAGS_SLURM_PROLOGUE`` / ``slurm.prologue``).
-        scheduler_host: the address the Dask scheduler (in this process) listens on, reachable
-            from the compute nodes (``RELAGS_SLURM_SCHEDULER_HOST`` / ``slurm.scheduler_host``;
-            empty: every interface).
+        interface: the network interface the Dask scheduler (in this process) and the workers
+            listen on, one the compute nodes reach each other by, e.g. ``ib0``
+            (``RELAGS_SLURM_INTERFACE`` / ``slurm.interface``; empty: Dask's default).
         start_timeout_s: how long to wait for the first job's worker (``RELAGS_SLURM_START_TIMEOUT``
             / ``slurm.start_timeout``).
         log_directory: where the jobs' stdout/stderr go (``RELAGS_SLURM_LOG_DIR`` / ``slurm.log_dir``).
@@ -162,7 +162,7 @@ class SlurmSettings:
     memory: str = "8GB"
     walltime: str = "04:00:00"
     prologue: tuple[str, ...] = ()
-    scheduler_host: str = ""
+    interface: str = ""
     start_timeout_s: float = 600.0
     log_directory: str = ""
 
@@ -173,7 +173,7 @@ SLURM_KEYS = {
     "memory": "RELAGS_SLURM_MEMORY",
     "walltime": "RELAGS_SLURM_WALLTIME",
     "prologue": "RELAGS_SLURM_PROLOGUE",
-    "scheduler_host": "RELAGS_SLURM_SCHEDULER_HOST",
+    "interface": "RELAGS_SLURM_INTERFACE",
     "start_timeout": "RELAGS_SLURM_START_TIMEOUT",
     "log_dir": "RELAGS_SLURM_LOG_DIR",
 }
@@ -198,7 +198,7 @@ def slurm_settings(file_settings: dict | None = None) -> SlurmSettings:
         memory=raw["memory"] or d.memory,
         walltime=raw["walltime"] or d.walltime,
         prologue=tuple(s.strip() for s in (raw["prologue"] or "").split(";") if s.strip()),
-        scheduler_host=raw["scheduler_host"] or "",
+        interface=raw["interface"] or "",
         start_timeout_s=timeout,
         log_directory=raw["log_dir"] or "",
     )
@@ -222,8 +222,11 @@ def slurm_cluster(n: int, env: dict[str, str]):
         job_script_prologue=[f"export {k}={shlex.quote(v)}" for k, v in env.items()] + list(s.prologue),
         job_name="relags-worker",
     )
-    if s.scheduler_host:
-        kwargs["scheduler_options"] = {"host": s.scheduler_host, "dashboard_address": f"{s.scheduler_host}:0"}
+    if s.interface:
+        from distributed.utils import get_ip_interface
+
+        kwargs["interface"] = s.interface  # the dashboard too, on a free port of that address
+        kwargs["scheduler_options"] = {"dashboard_address": f"{get_ip_interface(s.interface)}:0"}
     if s.log_directory:
         kwargs["log_directory"] = s.log_directory
     cluster = SLURMCluster(**kwargs)

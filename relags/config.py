@@ -265,7 +265,10 @@ def with_overrides(cfg: Any, **changes: Any) -> Any:
 # --------------------------------------------------------------------------- settings file
 
 SETTINGS_ENV = "RELAGS_SETTINGS"
-SETTINGS_KEYS = {"llm": ("api_key", "base_url")}
+SETTINGS_KEYS = {
+    "llm": ("api_key", "base_url"),
+    "slurm": ("queue", "account", "memory", "walltime", "prologue", "interface", "start_timeout", "log_dir"),  # flows/cluster.py
+}
 """Sections and keys the settings file may hold (values are never echoed in errors)."""
 
 

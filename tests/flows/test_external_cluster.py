@@ -106,19 +106,40 @@ def test_killing_one_worker_mid_run_still_ends_with_the_in_process_bytes(referen
     _same_as_reference(reference, tmp_path, "rerun")
 
 
+def _guard_on(address: str, worker: str):
+    from distributed import Client
+
+    from flows.cluster import guard_line
+
+    with Client(address, timeout=30) as c:
+        return c.submit(guard_line, workers=[worker], pure=False).result(timeout=60)
+
+
 def test_a_worker_with_another_relags_version_is_refused_in_one_line(prefect_api, tiny_root, tmp_path):
-    """A worker whose PYTHONPATH puts another checkout of relags (version 0.0.1.dev0) first."""
+    """A worker whose PYTHONPATH puts another checkout of relags (version 0.0.1.dev0) first: refused
+    at connect time, and, having joined after a run connected, its tasks fail with the same line."""
+    from distributed import Client
+
+    from flows.cluster import connect
+
     shadow = tmp_path / "shadow"
     shutil.copytree(ROOT / "relags", shadow / "relags", ignore=shutil.ignore_patterns("__pycache__"))
     init = shadow / "relags" / "__init__.py"
     init.write_text(init.read_text().replace('__version__ = "', '__version__ = "0.0.1.dev0"  # was "', 1))
     logs = tmp_path / "logs"
-    with dask_scheduler(logs) as address, dask_worker(address, "old", logs, pythonpath=str(shadow)):
-        wait_for_workers(address, 1)
-        p = subprocess.run(_cmd(tiny_root, tmp_path / "out", address, "mismatch"), cwd=ROOT, env=_env(prefect_api),
-                           capture_output=True, text=True, timeout=300)  # fmt: skip
+    with dask_scheduler(logs) as address, dask_worker(address, "same", logs):
+        assert connect(address, 60)[0] == 1  # the matching worker passes; the guard now waits for later ones
+        with dask_worker(address, "old", logs, pythonpath=str(shadow)):
+            wait_for_workers(address, 2)
+            with Client(address, timeout=30) as c:
+                names = {info["name"]: w for w, info in c.scheduler_info(n_workers=-1)["workers"].items()}
+            assert _guard_on(address, names["same"]) is None
+            late = _guard_on(address, names["old"])
+            assert late.startswith(f"worker {names['old']} has relags 0.0.1.dev0 but this client has relags {relags.__version__}")
+            p = subprocess.run(_cmd(tiny_root, tmp_path / "out", address, "mismatch"), cwd=ROOT, env=_env(prefect_api),
+                               capture_output=True, text=True, timeout=300)  # fmt: skip
     assert p.returncode == 2, p.stderr[-3000:]
     lines = [ln for ln in p.stderr.splitlines() if ln.startswith("relags: error:")]
     assert len(lines) == 1 and "Traceback" not in p.stderr, p.stderr[-3000:]
-    assert f"has relags 0.0.1.dev0 but this client has relags {relags.__version__}" in lines[0] and address in lines[0]
+    assert f"{names['old']} has relags 0.0.1.dev0 but this client has relags {relags.__version__}" in lines[0] and address in lines[0]
     assert not (tmp_path / "out" / "runs" / "mismatch" / "run.json").exists()
