@@ -123,7 +123,7 @@ def dask_cluster(
     from flows.cluster import connect, slurm_cluster
 
     if address:
-        n, dashboard = connect(address, float(os.environ.get("RELAGS_WORKER_TIMEOUT", "60")))
+        n, dashboard = connect(address, _seconds("RELAGS_WORKER_TIMEOUT", 60.0))
         yield ClusterInfo(address, dashboard, n, "address")
         return
     n = workers or default_workers()
@@ -157,6 +157,15 @@ def dask_cluster(
         yield ClusterInfo(cluster.scheduler_address, cluster.dashboard_link or "", n, kind, cluster)
     finally:
         cluster.close()
+
+
+def _seconds(var: str, default: float) -> float:
+    try:
+        return float(os.environ.get(var) or default)
+    except ValueError:
+        from relags.errors import ConfigError
+
+        raise ConfigError(var, f"not a number of seconds: {os.environ[var]!r}") from None
 
 
 def task_runner(info: ClusterInfo):

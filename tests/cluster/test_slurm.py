@@ -12,7 +12,7 @@ import pytest
 from slurm_local import local_slurm, missing_tools, sacct_jobs
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "flows"))
-from procs import ROOT, base_env  # noqa: E402
+from procs import ROOT, base_env, prefect_server  # noqa: E402
 from tiny_synth import OVERRIDES, TINY  # noqa: E402
 
 pytestmark = pytest.mark.cluster
@@ -41,8 +41,9 @@ def test_two_scenes_run_as_slurm_jobs_that_sacct_lists_and_equal_the_in_process_
     out = tmp_path / "out"
     cmd = RELAGS + ["benchmark", "--dataset", "synthetic", "--root", str(root), "--out", str(out), "--slurm", "--workers", "2",
                     "--run-id", "slurm", "--no-progress", "--no-report", "--set", OVERRIDES[0]]  # fmt: skip
-    with local_slurm(tmp_path / "slurm") as slurm_env:
-        env = {**base_env(), "SLURM_CONF": slurm_env["SLURM_CONF"], "PYTHONUNBUFFERED": "1", "PREFECT_HOME": str(tmp_path / "prefect"),
+    # the jobs' workers report to a standing server (a temporary one is the client's alone)
+    with prefect_server(tmp_path / "prefect", tmp_path / "logs") as api, local_slurm(tmp_path / "slurm") as slurm_env:
+        env = {**base_env(), "SLURM_CONF": slurm_env["SLURM_CONF"], "PYTHONUNBUFFERED": "1", "PREFECT_API_URL": api,
                "RELAGS_SLURM_INTERFACE": "lo", "RELAGS_SLURM_MEMORY": "2GB", "RELAGS_SLURM_WALLTIME": "00:30:00",
                "RELAGS_SLURM_QUEUE": "relags", "RELAGS_SLURM_LOG_DIR": str(tmp_path / "jobs"), "RELAGS_SLURM_START_TIMEOUT": "300"}  # fmt: skip
         p = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=1200)
