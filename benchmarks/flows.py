@@ -9,7 +9,8 @@ Measures, on the same machine in the same run:
   imports the stages and loads the text encoder before the flow starts, timed apart);
 - the speed-up 1 worker / 2 workers (target ≥ 1.8× on 2 cores);
 - the orchestration overhead of the 1-worker run: flow wall time minus the sum of the stage times
-  (target < 5 % of the run or < 2 s per scene), and for 2 workers wall − Σ stages / 2.
+  (target < 5 % of the run or < 2 s per scene), and for 2 workers wall − Σ stages / 2;
+- a rerun of the 1-worker plan, nothing to compute (``run_plan``: no Prefect, no Dask).
 
 Cluster start and the Prefect API server start are timed separately (they are paid once per run).
 Numbers on a shared or loaded machine are noisy; the script prints the load average beside them.
@@ -91,6 +92,11 @@ def main() -> None:
 
     one = _run(root, args.workdir / "out-1", 1, len(scenes), ov)
     two = _run(root, args.workdir / "out-2", 2, len(scenes), ov)
+    from flows.benchmark import run_plan
+
+    t0 = time.perf_counter()  # the same plan again: nothing to compute, the run folder is current
+    again = run_plan(build_plan("synthetic", root, args.workdir / "out-1", overrides=ov, run_id="w1"), show_progress=False)
+    t_again = time.perf_counter() - t0
     speedup = one["wall_s"] / two["wall_s"]
     frac = one["overhead_s"] / one["wall_s"]
     result = {
@@ -100,6 +106,8 @@ def main() -> None:
         "cores": len(os.sched_getaffinity(0)),
         "loadavg_1min": os.getloadavg()[0],
         "prefect_api_start_s": t_api,
+        "rerun_nothing_to_compute_s": t_again,
+        "rerun_stages_cached": sum(r.action == "cached" for r in again.records),
         "one_worker": one,
         "two_workers": two,
         "speedup_2_over_1": speedup,

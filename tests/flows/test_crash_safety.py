@@ -50,7 +50,7 @@ SEED = 20261213
 RUN_SPECIFIC = {
     "timings.parquet": ("seconds", "peak_rss_mb"),
     "run.json": ("run_id", "out", "wall_s", "stage_seconds", "overhead_s", "finished_at", "stages_ran", "stages_reused",
-                 "stages_cached", "cluster", "workers", "dashboard", "prefect_api", "executor"),  # fmt: skip
+                 "stages_cached", "cluster", "workers", "dashboard", "prefect_api", "executor", "results_key"),  # fmt: skip
     "manifest.json": ("updated_at", "stages.*.seconds", "stages.*.peak_rss_mb", "stages.*.action", "stages.*.reused_from"),
 }
 """What may differ between a killed-and-resumed run and an uninterrupted one: wall times, memory
