@@ -28,9 +28,8 @@ from typing import Iterable, Mapping, Sequence
 
 import pandas as pd
 import yaml
-from prefect import flow
 
-from flows.tasks import SceneSpec
+from flows.spec import SceneSpec
 from relags import artifacts as A
 from relags.datasets.base import SceneRef, check_inside_root, check_relative, get_adapter
 from relags.errors import ConfigError, InputError
@@ -223,7 +222,12 @@ def collect_run(plan: BenchmarkPlan, records: Sequence[StageRecord], failures: S
     (variant, dataset, scene, task, metric, k); it depends only on the results, never on how or
     where they were computed, so two runs of the same plan give the same bytes.
     """
+    from flows.rerun import results_key, unchanged_run
+
     run_dir = plan.run_dir
+    key = results_key(plan, failures)
+    if all(r.action == "cached" for r in records) and unchanged_run(run_dir, key):  # same results: leave it as it is
+        return RunSummary(run_dir, tuple(records), tuple(failures), wall_s, len(plan.specs), {**dict(info or {}), "unchanged": True})
     run_dir.mkdir(parents=True, exist_ok=True)
     failed = {(f.scene, f.variant) for f in failures}
     ok = [s for s in plan.specs if (s.scene, s.variant) not in failed]
@@ -263,6 +267,7 @@ def collect_run(plan: BenchmarkPlan, records: Sequence[StageRecord], failures: S
             "stage_seconds": summary.stage_seconds,
             "overhead_s": wall_s - summary.stage_seconds,
             "finished_at": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+            "results_key": key,
             **dict(info or {}),
         },
     )
@@ -447,10 +452,20 @@ def _progress_of(run_id: str):
     return _PROGRESS.get(run_id)
 
 
-@flow(name="relags-benchmark", log_prints=False, validate_parameters=False)
-def benchmark_flow(plan: BenchmarkPlan, force: bool = False, export: bool = False):
+def _benchmark_flow_fn(plan: BenchmarkPlan, force: bool = False, export: bool = False):
     """Fan the plan's (scene, variant) chains out on the task runner; returns (records, failures)."""
     return _benchmark_body(plan, force, _progress_of(plan.run_id), export)
+
+
+def __getattr__(name: str):
+    """``benchmark_flow``, the Prefect flow ``relags-benchmark``, made on first use: importing
+    Prefect costs seconds that planning and a rerun with nothing to compute do not need."""
+    if name != "benchmark_flow":
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    from prefect import flow
+
+    globals()["benchmark_flow"] = f = flow(name="relags-benchmark", log_prints=False, validate_parameters=False)(_benchmark_flow_fn)
+    return f
 
 
 def run_benchmark_flow(
@@ -459,7 +474,9 @@ def run_benchmark_flow(
     """Run the plan as the Prefect flow ``relags-benchmark`` (``relags-annotate`` with ``export``)
     on ``task_runner`` and collect it into the run folder."""
     name = "relags-annotate" if export else "relags-benchmark"
-    f = benchmark_flow.with_options(name=name, task_runner=task_runner, flow_run_name=f"{plan.dataset}-{plan.run_id}")
+    from flows import benchmark as this
+
+    f = this.benchmark_flow.with_options(name=name, task_runner=task_runner, flow_run_name=f"{plan.dataset}-{plan.run_id}")
     with output_lock(plan):
         _PROGRESS[plan.run_id] = progress
         t0 = time.perf_counter()
@@ -522,10 +539,17 @@ def run_plan(
 def _run_plan(plan, workers, address, slurm, in_process, force, show_progress, echo, export) -> RunSummary:
     from flows.logs import is_quiet, quiet_console
     from flows.progress import StageProgress
+    from flows.rerun import current_records
     from flows.runner import dask_cluster, ensure_api_server, prefect_environment, task_runner, warm_workers
 
     say = echo or log.info
     total = sum(len(s.stages) + export for s in plan.specs)
+    t0 = time.perf_counter()
+    cached = None if (in_process or force or export) else current_records(plan)
+    if cached is not None:
+        say(f"nothing to compute: every stage of the {len(plan.specs)} scene runs is current (no Prefect, no Dask)")
+        with output_lock(plan):
+            return collect_run(plan, cached, plan.failures, time.perf_counter() - t0, {"executor": "cached"})
     if in_process:
         with StageProgress(total, show_progress) as bar:
             return run_in_process(plan, force, bar.tick, export)
@@ -536,8 +560,8 @@ def _run_plan(plan, workers, address, slurm, in_process, force, show_progress, e
         _quiet()
         if is_quiet():
             quiet_console()  # Prefect may have put its own console handler on the root logger
-        say(f"Dask dashboard: {info.dashboard or 'n/a'} (scheduler {info.address}, {info.workers or '?'} workers)")
-        if info.kind == "local":
+        say(f"Dask dashboard: {info.dashboard or 'n/a'} (scheduler {info.address}, {info.workers} workers)")
+        if info.workers:
             cfgs = [s.config_obj() for s in plan.specs]
             warm_workers(info, tuple(sorted({c.encoder.text for c in cfgs} | {c.encoder.predicate for c in cfgs})))
         with StageProgress(total, show_progress) as bar:

@@ -452,6 +452,14 @@ class StageRecord:
 
 
 def _input_hash(ctx: StageContext, name: str) -> Any:
+    """Content hash of one input, computed once per context (every stage's key chains them)."""
+    done = ctx.memo.setdefault("input_hash", {})
+    if name not in done:
+        done[name] = _hash_input(ctx, name)
+    return done[name]
+
+
+def _hash_input(ctx: StageContext, name: str) -> Any:
     inp = ctx.inputs
     if name == "gt":
         return {k: A.hash_path(v, ctx.hash_memo) for k, v in sorted(inp.gt.items())}
@@ -502,10 +510,10 @@ def stage_keys(ctx: StageContext, upto: str | None = None) -> dict[str, str]:
     """Cache keys of the stages up to ``upto`` (all when None), chained in order."""
     man = _manifest(ctx)
     keys, prev = {}, []
+    cfgd = to_dict(ctx.cfg)
     for st in STAGES:
         ins = {n: _input_hash(ctx, n) for n in st.inputs}
         man["input_hashes"].update({n: v for n, v in ins.items()})
-        cfgd = to_dict(ctx.cfg)
         conf = {s: cfgd[s] for s in st.config}
         if st.name == "evaluate":
             conf = {**conf, "dataset": ctx.dataset, "variant": ctx.variant, "config_hash": config_hash(ctx.cfg)}
@@ -526,6 +534,14 @@ def _is_cached(ctx: StageContext, st: Stage, key: str) -> bool:
     if done.get("key") != key or done.get("status") != "done":
         return False
     return all(A.artifact_has_stage(ctx.out, name, st.name, key) for name in st.writes)
+
+
+def stage_is_current(ctx: StageContext, name: str) -> bool:
+    """Whether :func:`run_stage` would skip ``name`` as cached (its outputs in ``ctx.out`` carry
+    its current key). Computes nothing; writes only the scene's ``config.yaml``, as every stage does."""
+    if ctx.out is None or A.read_manifest(ctx.out) is None:
+        return False
+    return _is_cached(ctx, get_stage(name), stage_keys(ctx, upto=name)[name])
 
 
 def _write_outputs(ctx: StageContext, st: Stage, key: str, frames: dict[str, pd.DataFrame]) -> list[str]:
