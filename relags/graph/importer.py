@@ -78,6 +78,7 @@ def _meta(out: Path, ckpt: Path, cfg, node_encoder: str, predicate_encoder: str,
         "predicates": list(PREDICATES_3DSSG),
         "network": cfg.to_dict(),
         "descriptors": "reference",
+        "int8": {"disabled": "an imported model runs as exported (fp32): its int8 copy was never validated"},
         "imported": {"checkpoint": ckpt.name, "sha256": hashlib.sha256(ckpt.read_bytes()).hexdigest(),
                      "command": "relags import-gnn", "onnx_vs_torch_max_abs_diff": max_diff},
     }  # fmt: skip

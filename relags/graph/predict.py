@@ -74,7 +74,8 @@ class GraphModel:
         Args:
             path: the ``.onnx`` file; None = ``relags/graph/weights/model.onnx``.
             threads: onnxruntime intra-op threads (None = ``$OMP_NUM_THREADS`` or its default).
-            precision: ``"int8"`` (its int8 copy, :mod:`relags.graph.quantize`) or ``"fp32"``.
+            precision: ``"int8"`` (its int8 copy, :mod:`relags.graph.quantize`) or ``"fp32"``; a
+                model whose ``model.json`` has ``int8.disabled`` (an imported one) always runs fp32.
         """
         from relags.graph.quantize import PRECISIONS
 
@@ -92,6 +93,9 @@ class GraphModel:
                 meta[key]
         except (json.JSONDecodeError, KeyError, TypeError) as e:
             raise ModelError(mp, f"malformed graph model metadata ({type(e).__name__}: {e})") from None
+        if precision == "int8" and (meta.get("int8") or {}).get("disabled"):
+            logger.info("%s: %s", p, meta["int8"]["disabled"])
+            precision = "fp32"
         sess = _int8_session(p, meta, threads) if precision == "int8" else _session(p, threads)
         return cls(p, meta, sess, precision)
 

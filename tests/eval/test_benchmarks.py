@@ -151,6 +151,7 @@ def test_3dssg_dense_triplet_recall_needs_a_top_level_edge_the_all_edges_variant
     rels = {"scans": [{"scan": "s", "relationships": [[1, 2, predicates().index("left"), "left"]]}]}
     (tmp_path / "o.json").write_text(json.dumps(objs))
     (tmp_path / "r.json").write_text(json.dumps(rels))
+    (tmp_path / "relationships.txt").write_text("\n".join(predicates()))  # the list the ids index, beside the file
     gt = {"objects": tmp_path / "o.json", "relationships": tmp_path / "r.json", "instances": tmp_path / "inst.ply"}
     inputs = SceneInputs(SceneRef("3dssg", "s", tmp_path), tmp_path / "x.ply", tmp_path, gt=gt)
     cls, pred = enc.encode(list(classes160())), enc.encode(list(predicates()))
