@@ -67,39 +67,53 @@ def one_torch_thread() -> Iterator[None]:
                 torch.set_num_threads(before)
 
 
-class SentenceTransformerEncoder:
-    """A sentence-transformers model with an in-process memo of encoded strings.
+class MemoEncoder:
+    """The encoding rule every encoder here follows: each distinct string is encoded alone (a batch
+    of one) on one torch thread (:func:`one_torch_thread`), and remembered in-process.
 
-    Every distinct string is encoded alone (a batch of one) on one torch thread
-    (:func:`one_torch_thread`). A batch pads its strings to the longest one, and the padded
-    matmuls' reduction order changes the last bits, so a string's vector would depend on what was
-    encoded beside it; alone, it is a function of the string, the model and the machine only. The
-    vectors are therefore the same bits whatever the process, its history, its thread count or
-    the batches a caller asks for.
+    A batch pads its strings to the longest one, and the padded matmuls' reduction order changes
+    the last bits, so a string's vector would depend on what was encoded beside it; alone, it is a
+    function of the string, the model and the machine only. The vectors are therefore the same
+    bits whatever the process, its history, its thread count or the batches a caller asks for.
+    Subclasses set ``name`` and ``dim`` and implement ``_one(text) -> (dim,) unit float32``.
     """
 
-    def __init__(self, model, name: str):
-        self._model = model
-        self.name = name
-        # sentence-transformers 6 renamed get_sentence_embedding_dimension (deprecated) to get_embedding_dimension
-        dim_of = getattr(model, "get_embedding_dimension", None) or model.get_sentence_embedding_dimension
-        self.dim = int(dim_of())
+    name: str
+    dim: int
+
+    def __init__(self) -> None:
         self._memo: dict[str, np.ndarray] = {}
 
-    def _encode_one(self, text: str) -> np.ndarray:
-        vec = self._model.encode([text], batch_size=1, convert_to_numpy=True, show_progress_bar=False)
-        return _unit(vec)[0]
+    def _one(self, text: str) -> np.ndarray:
+        raise NotImplementedError
 
     def encode(self, texts: Sequence[str]) -> np.ndarray:
+        """(n, dim) float32 unit vectors of ``texts``."""
         texts = [str(t) for t in texts]
         todo = [t for t in dict.fromkeys(texts) if t not in self._memo]
         if todo:
             with one_torch_thread():
                 for t in todo:
-                    self._memo[t] = self._encode_one(t)
+                    self._memo[t] = np.asarray(self._one(t), np.float32)
         if not texts:
             return np.zeros((0, self.dim), np.float32)
         return np.stack([self._memo[t] for t in texts]).astype(np.float32)
+
+
+class SentenceTransformerEncoder(MemoEncoder):
+    """A sentence-transformers model (the :class:`MemoEncoder` rule: one string at a time)."""
+
+    def __init__(self, model, name: str):
+        super().__init__()
+        self._model = model
+        self.name = name
+        # sentence-transformers 6 renamed get_sentence_embedding_dimension (deprecated) to get_embedding_dimension
+        dim_of = getattr(model, "get_embedding_dimension", None) or model.get_sentence_embedding_dimension
+        self.dim = int(dim_of())
+
+    def _one(self, text: str) -> np.ndarray:
+        vec = self._model.encode([text], batch_size=1, convert_to_numpy=True, show_progress_bar=False)
+        return _unit(vec)[0]
 
 
 @functools.lru_cache(maxsize=8)

@@ -16,10 +16,10 @@ from __future__ import annotations
 import hashlib
 import logging
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
+from relags.encoders import MemoEncoder
 from relags.errors import InputError
 
 logger = logging.getLogger(__name__)
@@ -64,7 +64,7 @@ def folder_digest(folder: Path, n: int = 12) -> str:
     return h.hexdigest()[:n]
 
 
-class JinaEncoder:
+class JinaEncoder(MemoEncoder):
     """A jina-embeddings-v3 model with a fixed task and output dimension. Every distinct string is
     encoded alone (a batch of one) on one torch thread, so its vector never depends on what else
     was encoded with it, in what order, or on the process's thread count."""
@@ -77,7 +77,7 @@ class JinaEncoder:
         self.dim = int(dim)
         self.name = name
         self._prompt = task if task in (getattr(model, "prompts", None) or {}) else None
-        self._memo: dict[str, np.ndarray] = {}
+        super().__init__()
 
     def _one(self, text: str) -> np.ndarray:
         vec = self._model.encode(
@@ -88,19 +88,6 @@ class JinaEncoder:
         if vec.shape != (self.dim,):
             raise InputError(None, f"encoder {self.name!r} gave a {vec.shape} vector, expected ({self.dim},)")
         return vec / max(float(np.linalg.norm(vec)), 1e-12)
-
-    def encode(self, texts: Sequence[str]) -> np.ndarray:
-        """(n, DIM) float32 unit vectors of ``texts``."""
-        from relags.encoders import one_torch_thread
-
-        texts = [str(t) for t in texts]
-        todo = sorted({t for t in texts if t not in self._memo})
-        if todo:
-            with one_torch_thread():
-                self._memo.update((t, self._one(t)) for t in todo)
-        if not texts:
-            return np.zeros((0, self.dim), np.float32)
-        return np.stack([self._memo[t] for t in texts])
 
 
 def load_jina(spec: str) -> JinaEncoder:

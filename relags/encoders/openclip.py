@@ -26,10 +26,10 @@ import importlib.util
 import json
 import logging
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
+from relags.encoders import MemoEncoder
 from relags.errors import InputError
 
 logger = logging.getLogger(__name__)
@@ -103,7 +103,7 @@ def file_digest(path: Path, n: int = 12) -> str:
     return h.hexdigest()[:n]
 
 
-class OpenCLIPEncoder:
+class OpenCLIPEncoder(MemoEncoder):
     """An OpenCLIP text tower. ``encode`` runs every distinct string alone (a batch of one) on one
     torch thread, so a vector never depends on what else was encoded with it or on the process."""
 
@@ -115,7 +115,7 @@ class OpenCLIPEncoder:
         self._tokenizer = tokenize
         self.name = name
         self.dim = int(dim)
-        self._memo: dict[str, np.ndarray] = {}
+        super().__init__()
 
     def _one(self, text: str) -> np.ndarray:
         import torch
@@ -123,19 +123,6 @@ class OpenCLIPEncoder:
         with torch.no_grad():
             vec = self._model(input_ids=self._tokenizer([text])).text_embeds.float().numpy()[0]  # [D]
         return (vec / max(float(np.linalg.norm(vec)), 1e-12)).astype(np.float32)
-
-    def encode(self, texts: Sequence[str]) -> np.ndarray:
-        """(n, D) float32 unit vectors of ``texts``."""
-        from relags.encoders import one_torch_thread
-
-        texts = [str(t) for t in texts]
-        todo = sorted({t for t in texts if t not in self._memo})
-        if todo:
-            with one_torch_thread():
-                self._memo.update((t, self._one(t)) for t in todo)
-        if not texts:
-            return np.zeros((0, self.dim), np.float32)
-        return np.stack([self._memo[t] for t in texts])
 
 
 def _read_state(path: Path, arch: str) -> dict:
