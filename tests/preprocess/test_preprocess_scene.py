@@ -141,16 +141,16 @@ def test_a_scene_of_images_ply_and_cameras_goes_through_preprocess_then_process(
     shutil.copy(src.ply, scene / "point_cloud.ply")
     assert main(["preprocess", str(scene), *_sets()]) == 0
     assert sorted(p.name for p in (scene / "language_features").glob("*_s.npy")) == [f"{c['img_name']}_s.npy" for c in cams]
-    # load, prune, hierarchy and lift read the features back; the shipped GNN was trained on 384-d
-    # MiniLM features and refuses CLIP's 512-d ones by design (README: other features need train-gnn)
+    # the features are CLIP's 512-d: with the default 384-d MiniLM text encoder and GNN the run is
+    # refused at load, in one line naming both dimensions, before anything renders
     rc = main(["process", str(scene), "--out", str(tmp_path / "out")])
     man = json.loads((tmp_path / "out" / "manifest.json").read_text())
-    assert [s for s in ("load", "prune", "hierarchy", "lift") if man["stages"][s]["status"] == "done"] == ["load", "prune", "hierarchy", "lift"]
-    assert rc == 2 and "expects 384-d node features but got 512-d" in man["stages"]["graph"]["reason"]
-    import pandas as pd
+    assert rc == 2 and "512-d" in man["stages"]["load"]["reason"] and "384-d" in man["stages"]["load"]["reason"]
+    assert "prune" not in man["stages"] or man["stages"]["prune"]["status"] != "done"
+    from relags.io import read_language_features
 
-    clusters = pd.read_parquet(tmp_path / "out" / "clusters.parquet")
-    assert len(clusters) and len(clusters["feature"].iloc[0]) == 512 and (clusters["n_views"] > 0).any()
+    lf = read_language_features(scene / "language_features")  # the layout reads back
+    assert len(lf) == len(cams) and lf[0].features.shape[1] == 512
 
 
 @pytest.mark.slow
