@@ -98,8 +98,8 @@ def test_process_prunes_with_the_render_near_given_by_set(tiny_root, tmp_path):
 def test_a_ply_whose_body_differs_from_its_header_gets_exit_2_one_line_and_no_output(tiny_root, tmp_path, capsys, damage):
     import shutil
 
-    scene = tmp_path / "scene_000"
-    shutil.copytree(tiny_root / "scene_000", scene)
+    shutil.copytree(tiny_root, tmp_path / "root")  # the dataset's manifest.yaml comes along
+    scene = tmp_path / "root" / "scene_000"
     from relags.datasets import synthetic
 
     ply = synthetic.load_inputs(synthetic.list_scenes(tiny_root)[0]).ply
