@@ -399,6 +399,18 @@ def ply_compatible(name: str, a: np.ndarray) -> np.ndarray:
     raise ValueError(f"property {name!r} has dtype {a.dtype} which PLY cannot store")
 
 
+def _property_lines(data: np.ndarray) -> tuple[list[str], list[str]]:
+    """The ``property`` header lines of a structured array's fields, and their dtype codes."""
+    lines, codes = [], []
+    for n in data.dtype.names or ():
+        code = data.dtype[n].str[1:]
+        if code not in _NUMPY_TO_PLY:
+            raise ValueError(f"property {n!r} has dtype {data.dtype[n]} which PLY cannot store")
+        lines.append(f"property {_NUMPY_TO_PLY[code]} {n}")
+        codes.append(code)
+    return lines, codes
+
+
 def write_element(
     path: str | Path, data: np.ndarray, name: str = "vertex", comments: Sequence[str] = ()
 ) -> None:
@@ -411,17 +423,10 @@ def write_element(
         comments: header comment lines.
     """
     fields = data.dtype.names or ()
-    lines = ["ply", "format binary_little_endian 1.0"]
-    lines += [f"comment {c}" for c in comments]
-    lines.append(f"element {name} {data.shape[0]}")
-    le = []
-    for n in fields:
-        code = data.dtype[n].str[1:]
-        if code not in _NUMPY_TO_PLY:
-            raise ValueError(f"property {n!r} has dtype {data.dtype[n]} which PLY cannot store")
-        lines.append(f"property {_NUMPY_TO_PLY[code]} {n}")
-        le.append((n, "<" + code))
-    lines.append("end_header")
+    props, codes = _property_lines(data)
+    lines = ["ply", "format binary_little_endian 1.0", *(f"comment {c}" for c in comments)]
+    lines += [f"element {name} {data.shape[0]}", *props, "end_header"]
+    le = [(n, "<" + code) for n, code in zip(fields, codes)]
     header = ("\n".join(lines) + "\n").encode("ascii")
     body = np.ascontiguousarray(data.astype(np.dtype(le), copy=False))
     with atomic_write(path) as f:
@@ -444,14 +449,9 @@ def write_element_ascii(f, data: np.ndarray, name: str = "vertex", comments: Seq
             (``"element face 0"``, ``"property list uchar uint vertex_indices"``).
     """
     fields = data.dtype.names or ()
-    lines = ["ply", "format ascii 1.0", *(f"comment {c}" for c in comments), f"element {name} {data.shape[0]}"]
-    fmt = []
-    for n in fields:
-        code = data.dtype[n].str[1:]
-        if code not in _NUMPY_TO_PLY:
-            raise ValueError(f"property {n!r} has dtype {data.dtype[n]} which PLY cannot store")
-        lines.append(f"property {_NUMPY_TO_PLY[code]} {n}")
-        fmt.append({"f4": "%.9g", "f8": "%.17g"}.get(code, "%d"))
+    props, codes = _property_lines(data)
+    lines = ["ply", "format ascii 1.0", *(f"comment {c}" for c in comments), f"element {name} {data.shape[0]}", *props]
+    fmt = [{"f4": "%.9g", "f8": "%.17g"}.get(code, "%d") for code in codes]
     f.write(("\n".join([*lines, *trailer, "end_header"]) + "\n").encode("ascii"))
     line = " ".join(fmt) + "\n"
     step = 1 << 16  # rows per chunk: bounded temporaries
