@@ -1,6 +1,6 @@
 """Orchestration benchmark: the synthetic set on 1 and 2 Dask workers, and the flow overhead.
 
-    .venv/bin/python benchmarks/orchestration.py [--scenes 4] [--size tiny] [--workdir /tmp/relags-bench-flows] [--root DATASET] [--set stage.field=value ...]
+    .venv/bin/python benchmarks/orchestration.py [--scenes 4] [--size small] [--workdir /tmp/relags-bench-flows] [--root DATASET] [--set stage.field=value ...]
 
 Measures, on the same machine in the same run:
 
@@ -9,7 +9,11 @@ Measures, on the same machine in the same run:
   imports the stages and loads the text encoder before the flow starts, timed apart);
 - the speed-up 1 worker / 2 workers (target ≥ 1.8× on 2 cores);
 - the orchestration overhead of the 1-worker run: flow wall time minus the sum of the stage times
-  (target < 5 % of the run or < 2 s per scene), and for 2 workers wall − Σ stages / 2;
+  (a stage's time includes writing its artifacts; target < 5 % of the flow's wall time on the
+  small scenes, the default), and for 2 workers wall − Σ stages / 2;
+- the same plan run in-process (no Prefect, no Dask, the same stage loop) in a fresh folder, for
+  the stage loop's own bookkeeping (wall − Σ stages); its stages use every core's threads, the
+  workers' one, so its wall time is not a like-for-like baseline for the flow's;
 - a rerun of the 1-worker plan, nothing to compute (``run_plan``: no Prefect, no Dask).
 
 Cluster start and the Prefect API server start are timed separately (they are paid once per run).
@@ -61,7 +65,7 @@ def _run(root: Path, out: Path, workers: int, scenes: int, overrides: tuple[str,
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenes", type=int, default=4)
-    ap.add_argument("--size", default="tiny")
+    ap.add_argument("--size", default="small")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workdir", type=Path, default=Path("/tmp/relags-bench-flows"))
     ap.add_argument("--set", dest="overrides", action="append", default=[], help="A stage.field=value config override (repeatable).")
@@ -90,6 +94,12 @@ def main() -> None:
     ov = tuple(args.overrides)
     run_in_process(build_plan("synthetic", root, warm, scenes[:1], overrides=ov))
 
+    ip_out = args.workdir / "out-in-process"
+    shutil.rmtree(ip_out, ignore_errors=True)
+    t0 = time.perf_counter()
+    ip = run_in_process(build_plan("synthetic", root, ip_out, overrides=ov, run_id="ip"))
+    t_ip = time.perf_counter() - t0
+    ip_stages = sum(r.seconds for r in ip.records if r.action == "ran")
     one = _run(root, args.workdir / "out-1", 1, len(scenes), ov)
     two = _run(root, args.workdir / "out-2", 2, len(scenes), ov)
     from flows.benchmark import run_plan
@@ -110,11 +120,12 @@ def main() -> None:
         "rerun_stages_cached": sum(r.action == "cached" for r in again.records),
         "one_worker": one,
         "two_workers": two,
+        "in_process_all_threads": {"wall_s": t_ip, "stage_sum_s": ip_stages, "loop_overhead_s": t_ip - ip_stages},
         "speedup_2_over_1": speedup,
         "overhead_fraction_1_worker": frac,
         "targets": {
             "speedup>=1.8": speedup >= 1.8,
-            "overhead<5%_or_<2s_per_scene": frac < 0.05 or one["overhead_per_scene_s"] < 2.0,
+            "overhead<5%": frac < 0.05,
         },
     }
     print(json.dumps(result, indent=2))

@@ -93,9 +93,22 @@ def _progress_of(run_id: str):
     return _PROGRESS.get(run_id)
 
 
-def _benchmark_flow_fn(plan: BenchmarkPlan, force: bool = False, export: bool = False):
-    """Fan the plan's (scene, variant) chains out on the task runner; returns (records, failures)."""
-    return _benchmark_body(plan, force, _progress_of(plan.run_id), export)
+_PLANS: dict[str, BenchmarkPlan] = {}
+"""run id -> the plan of the run in flight. The flow takes the run id, not the plan: Prefect
+stores, shows and serialises a flow's parameters with every task it submits, and builds a schema
+from their types, which for a plan of many scenes costs seconds and shows the user a blob."""
+
+
+def _plan_of(run_id: str) -> BenchmarkPlan:
+    return _PLANS[run_id]
+
+
+def _benchmark_flow_fn(run_id, dataset, scenes, force=False, export=False):
+    """Fan the run's (scene, variant) chains out on the task runner; returns (records, failures).
+
+    Parameters (what the Prefect UI shows): the run id, the dataset, the number of (scene,
+    variant) runs, ``force`` and ``export``; the plan itself is looked up by run id."""
+    return _benchmark_body(_plan_of(run_id), force, _progress_of(run_id), export)
 
 
 def __getattr__(name: str):
@@ -121,12 +134,13 @@ def run_benchmark_flow(
     base = this.annotate_flow if export else this.benchmark_flow
     f = base.with_options(task_runner=task_runner, flow_run_name=f"{plan.dataset}-{plan.run_id}")
     with output_lock(plan):
-        _PROGRESS[plan.run_id] = progress
+        _PROGRESS[plan.run_id], _PLANS[plan.run_id] = progress, plan
         t0 = time.perf_counter()
         try:
-            records, failures = f(plan, force, export)
+            records, failures = f(plan.run_id, plan.dataset, len(plan.specs), force, export)
         finally:
             _PROGRESS.pop(plan.run_id, None)
+            _PLANS.pop(plan.run_id, None)
         return collect_run(plan, records, failures, time.perf_counter() - t0, {"executor": "prefect-dask", **dict(info or {})})
 
 

@@ -30,6 +30,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
 
+from relags.errors import one_line
+
 log = logging.getLogger(__name__)
 
 SINGLE_THREAD_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
@@ -71,8 +73,18 @@ def ensure_api_server() -> str:
         _SERVER = SubprocessASGIServer()
         _SERVER.start(timeout=60)
         url = _SERVER.api_url
+        _first_request()
     os.environ["PREFECT_API_URL"] = url  # inherited by every worker process started after this
     return url
+
+
+def _first_request() -> None:
+    """One request to the server just started: its first answer takes about 1 s on 2 cores (the
+    server's lazy set-up), part of starting it rather than of the first flow run."""
+    from prefect.client.orchestration import get_client
+
+    with get_client(sync_client=True) as client:
+        client.api_version()
 
 
 @dataclass(frozen=True)
@@ -186,6 +198,21 @@ def _warm(encoders: list[str]) -> None:
 
     for name in encoders:
         get_encoder(name)
+    _warm_prefect()
+
+
+def _warm_prefect() -> None:
+    """Import Prefect's task engine and open its API client once: the first chain task on a
+    worker otherwise pays both (about 1.5 s on 2 cores) before its first stage starts."""
+    import flows.tasks  # noqa: F401  (prefect, the task engine and the chain task)
+    import prefect.task_engine  # noqa: F401
+    from prefect.client.orchestration import get_client
+
+    try:
+        with get_client(sync_client=True) as client:
+            client.api_healthcheck()
+    except Exception as e:  # noqa: BLE001 - a worker that cannot reach the API fails its first task, with that error
+        log.debug("Prefect API not reachable from the worker: %s", one_line(e))
 
 
 def warm_workers(info: ClusterInfo, encoders: tuple[str, ...] = ("minilm",)) -> None:

@@ -120,7 +120,7 @@ SCHEMAS: dict[str, tuple[Column, ...]] = {
     ),
     "timings": (
         _c("stage", pa.string(), "stage name"),
-        _c("seconds", pa.float64(), "wall time of the stage when it last ran"),
+        _c("seconds", pa.float64(), "wall time of the stage when it last ran, writing its artifacts included"),
         _c("peak_rss_mb", pa.float64(), "peak resident memory of the process during the stage, MiB"),
         _c("n_gaussians", pa.int64(), "input Gaussians"),
         _c("n_views", pa.int32(), "input views"),

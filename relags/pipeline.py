@@ -36,7 +36,7 @@ class StageRecord:
         stage: stage name.
         key: the stage's cache key.
         action: 'ran', 'cached' (outputs current) or 'reused' (copied from a donor folder).
-        seconds: wall time of the work (0 unless it ran).
+        seconds: wall time of the work and of writing its artifacts (0 unless it ran).
         peak_rss_mb: peak resident memory during the stage, MiB (0 when cached).
         rows: rows written per artifact.
         paths: artifact paths written.
@@ -105,8 +105,8 @@ def run_stage(ctx: StageContext, name: str, force: bool = False) -> StageRecord:
         man["status"] = "failed"
         _save_manifest(ctx)
         raise
-    seconds = time.perf_counter() - t0
     paths = _write_outputs(ctx, st, key, frames)
+    seconds = time.perf_counter() - t0  # the stage's work and the writing of its artifacts
     rows = {k: int(len(v)) for k, v in frames.items()}
     man["stages"][name] = {"status": "done", "key": key, "action": "ran", "seconds": seconds, "peak_rss_mb": mem.peak_mb, "rows": rows}
     if name == "load":
