@@ -200,6 +200,10 @@ def make_context(
     return ctx
 
 
+HIERARCHY_STAGES = ("load", "prune", "hierarchy", "lift")
+"""The stages ``relags hierarchy`` runs: everything up to the scene graph."""
+
+
 @dataclass(frozen=True)
 class SceneResult:
     """The result of :func:`process_scene`.
@@ -226,6 +230,7 @@ def process_scene(
     dataset: str | None = None,
     variant: str = "default",
     evaluate: bool | None = None,
+    stages: Sequence[str] | None = None,
 ) -> SceneResult:
     """Run one scene end to end in-process: load, prune, hierarchy, lift, graph (and evaluate).
 
@@ -237,6 +242,8 @@ def process_scene(
         dataset: dataset name for the metrics (default: ``inputs.ref.dataset``).
         variant: variant name recorded in the metrics.
         evaluate: run the evaluate stage (default: when the scene has ground truth).
+        stages: run only these stages, in this order (default: all, evaluate as ``evaluate`` says);
+            ``relags hierarchy`` runs ``HIERARCHY_STAGES``.
 
     Returns:
         A :class:`SceneResult`.
@@ -244,7 +251,7 @@ def process_scene(
     cfg = cfg or RunConfig()
     if evaluate is None:
         evaluate = bool(inputs.gt)
-    names = STAGE_NAMES if evaluate else STAGE_NAMES[:-1]
+    names = tuple(stages) if stages is not None else STAGE_NAMES if evaluate else STAGE_NAMES[:-1]
     ctx = make_context(inputs, cfg, out, dataset=dataset, variant=variant, stages=names)
     records = tuple(run_stage(ctx, n, force=force) for n in names)
     return SceneResult(records, dict(ctx.frames), ctx.outputs(), dict(scene_manifest(ctx)))

@@ -137,8 +137,11 @@ def _run_load(ctx: StageView) -> dict[str, pd.DataFrame]:
         from relags._encoder_fit import check_encoders_fit, feature_dim
 
         dim = feature_dim(views)
-        if dim is not None:  # the query/class-name encoder (and GNN) must fit the features: fail before prune
-            check_encoders_fit(dim, ctx.cfg, ctx.inputs.language, graph="graph" in ctx.memo.get("planned", ("graph",)))
+        planned = ctx.memo.get("planned", STAGE_NAMES)
+        if dim is not None and any("encoder" in get_stage(s).config for s in planned):
+            # the query/class-name encoder (and GNN) must fit the features: fail before prune
+            # (a run up to lift, `relags hierarchy`, encodes no text and needs neither)
+            check_encoders_fit(dim, ctx.cfg, ctx.inputs.language, graph="graph" in planned)
     log.info("%s: %d Gaussians, %d views", ctx.scene_name, scene.n, len(cams))
     return {}
 

@@ -61,3 +61,29 @@ def test_cli_reports_a_missing_scene_file_in_one_line(tmp_path, capsys):
     assert main(["hierarchy", str(tmp_path), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "point_cloud.ply" in err[0]
+
+
+def test_cli_runs_through_the_stage_runner_so_a_second_call_is_cached(scene_dir, tmp_path, capsys):
+    """`relags hierarchy` runs the stages of `relags process`: manifest, stage keys, cache."""
+    from relags.manifest import read_manifest
+
+    d, _ = scene_dir
+    out = tmp_path / "out"
+    assert main(["hierarchy", str(d), "--out", str(out), "--no-ply"]) == 0
+    first = capsys.readouterr().out
+    assert "prune cached" not in first and "lift " in first
+    man = read_manifest(out)
+    assert man is not None and man["status"] == "complete"
+    assert [s for s in ("load", "prune", "hierarchy", "lift") if man["stages"][s]["status"] == "done"] == [
+        "load", "prune", "hierarchy", "lift"
+    ]
+    assert "graph" not in man["stages"]
+    before = {n: A.artifact_path(out, n).read_bytes() for n in ("gaussians", "clusters")}
+    assert main(["hierarchy", str(d), "--out", str(out)]) == 0
+    second = capsys.readouterr().out
+    assert "prune cached, hierarchy cached, lift cached" in second
+    man2 = read_manifest(out)
+    assert all(man2["stages"][s]["action"] == "cached" for s in ("prune", "hierarchy", "lift"))
+    assert all(man2["stages"][s]["key"] == man["stages"][s]["key"] for s in ("prune", "hierarchy", "lift"))
+    assert {n: A.artifact_path(out, n).read_bytes() for n in before} == before
+    assert (out / "level_1.ply").exists()  # the PLYs come from the cached artifacts
