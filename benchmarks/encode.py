@@ -19,9 +19,9 @@ import numpy as np
 
 
 def _batched(model, texts):
-    from relags.encoders import _unit
+    from relags.encoders import unit_rows
 
-    return _unit(model.encode(list(texts), batch_size=64, convert_to_numpy=True, show_progress_bar=False))
+    return unit_rows(model.encode(list(texts), batch_size=64, convert_to_numpy=True, show_progress_bar=False))
 
 
 def _canonical(model, texts):

@@ -72,8 +72,8 @@ class _Subset:
 
 def bench_scene(scene_dir: Path, n_views: int | None) -> dict:
     from relags.config import HierarchyConfig, LiftConfig, PruneConfig
-    from relags.hierarchy._features import splat_normals
-    from relags.hierarchy.build import _knn_inputs, compute_superpoints
+    from relags.hierarchy.features import splat_normals
+    from relags.hierarchy.build import knn_inputs, compute_superpoints
     from relags.hierarchy.knn import knn_points
     from relags.hierarchy.merge import merge_levels
     from relags.hierarchy.reweight import EdgeVotes, reweight_distances
@@ -92,7 +92,7 @@ def bench_scene(scene_dir: Path, n_views: int | None) -> dict:
     views = _Subset(read_language_features(scene_dir / "source" / "language_features", [c.name for c in cams]), n_views)
     pr = st.run("prune", lambda: prune_gaussians(scene, cams, PruneConfig()))
     sub = scene.subset(pr.kept)
-    rgb, graph = st.run("knn", lambda: _knn_inputs(sub, cfg))
+    rgb, graph = st.run("knn", lambda: knn_inputs(sub, cfg))
     normals = splat_normals(sub)
     votes = EdgeVotes(graph)
     cache = st.run("trace_pass", lambda: trace_views(sub, cams, views, cfg, None, votes, lcfg.visible_weight))
@@ -115,7 +115,7 @@ def bench_scene(scene_dir: Path, n_views: int | None) -> dict:
     total = sum(r["seconds"] for r in st.rows if r["step"] != "load")
     quality = {}
     if (scene_dir / "gt" / "instances.npy").exists():
-        from relags.hierarchy._quality import best_match_iou
+        from relags.hierarchy.quality import best_match_iou
 
         for name in ("instances", "parts"):
             gt = np.load(scene_dir / "gt" / f"{name}.npy")
@@ -145,7 +145,7 @@ def _load_old(snapshot: Path) -> dict:
     import importlib.util
 
     mods = {}
-    for name, fname in (("labels", "_labels.py"), ("reweight", "reweight.py"), ("knn", "knn.py"),
+    for name, fname in (("labels", "mask_labels.py"), ("reweight", "reweight.py"), ("knn", "knn.py"),
                         ("superpoints", "superpoints.py")):
         spec = importlib.util.spec_from_file_location(f"_old_hierarchy_{name}", snapshot / fname)
         m = importlib.util.module_from_spec(spec)
@@ -169,8 +169,8 @@ def bench_cpu_parts(n: int, n_views: int, cells=(12, 8, 4), seed: int = 0, old_d
     """
     from relags.config import HierarchyConfig, LiftConfig
     from relags.hierarchy import Hierarchy
-    from relags.hierarchy._labels import random_codes
-    from relags.hierarchy.views import ViewLabels, _compact, labelled_gaussians
+    from relags.hierarchy.mask_labels import random_codes
+    from relags.hierarchy.views import ViewLabels, compact_labels, labelled_gaussians
     from relags.hierarchy.knn import knn_graph_6d, knn_points
     from relags.hierarchy.merge import merge_levels
     from relags.hierarchy.reweight import EdgeVotes, reweight_distances
@@ -264,7 +264,7 @@ def bench_cpu_parts(n: int, n_views: int, cells=(12, 8, 4), seed: int = 0, old_d
                     mism[0] += int((dense != lv_old).sum())
                     mism[1] += int(reached.size)
                 idx[li].append(sel)
-                lab[li].append(_compact(lv))
+                lab[li].append(compact_labels(lv))
                 nm[li].append(k)
                 vf.append(rng.normal(size=(k, 16)).astype(np.float32))
             vis.append(np.packbits(reached_b))

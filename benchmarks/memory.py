@@ -117,7 +117,7 @@ def bench_stages(inputs, tmp: Path, sets: tuple[str, ...] = (), warm: bool = Tru
         _warm_up(tmp)
     cfg = load_config(None, sets)
     steps = _Steps()
-    patched = {"_knn_inputs": "knn", "trace_views": "trace", "compute_superpoints": "superpoints",
+    patched = {"knn_inputs": "knn", "trace_views": "trace", "compute_superpoints": "superpoints",
                "merge_levels": "merge"}  # fmt: skip
     saved = {name: getattr(H, name) for name in patched}
     evals = {f"eval_{b}": f"eval {b}" for b in ("3dssg", "scannet", "lerf", "scannetpp")}  # evaluate, per benchmark

@@ -74,8 +74,8 @@ def bench_parts(args) -> None:
 
     from relags.config import PreprocessConfig
     from relags.peak_memory import PeakMemory
-    from relags.preprocess._amg import generate_levels
-    from relags.preprocess._crops import mask_crops
+    from relags.preprocess.amg import generate_levels
+    from relags.preprocess.crops import mask_crops
     from relags.preprocess.clip import encode_crops, load_clip
     from relags.preprocess.nms import mask_nms
     from relags.preprocess.sam import load_sam

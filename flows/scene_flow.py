@@ -21,7 +21,7 @@ from relags.pipeline import StageRecord
 from relags.stages import get_stage
 
 
-def _gpu_annotation(spec: SceneSpec, stages: str | Sequence[str]):
+def gpu_annotation(spec: SceneSpec, stages: str | Sequence[str]):
     """``dask.annotate(resources={"GPU": 1})`` when any of ``stages`` rasterises on cuda."""
     names = (stages,) if isinstance(stages, str) else tuple(stages)
     if any(n != "export" and get_stage(n).gpu for n in names) and spec.cfg.render.device.startswith("cuda"):
@@ -48,7 +48,7 @@ def submit_scene(
     """
     out: list[tuple[tuple[str, ...], PrefectFuture]] = []
     for k, names in enumerate(parts or [tuple(spec.stages)]):
-        with _gpu_annotation(spec, names):
+        with gpu_annotation(spec, names):
             fut = chain_task.submit(spec, tuple(names), force, wait_for=[f for _, f in out[-1:]] + list((after or {}).get(k, ())))
         out.append((tuple(names), fut))
     return out

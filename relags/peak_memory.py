@@ -7,7 +7,7 @@ import threading
 from pathlib import Path
 
 
-def _status_kb(field_name: str) -> float | None:
+def status_kb(field_name: str) -> float | None:
     try:
         text = Path("/proc/self/status").read_text()
     except OSError:
@@ -30,7 +30,7 @@ class PeakMemory:
         self._thread = None
         try:
             Path("/proc/self/clear_refs").write_text("5")
-            self._hwm = _status_kb("VmHWM") is not None
+            self._hwm = status_kb("VmHWM") is not None
         except OSError:
             self._hwm = False
         if not self._hwm:
@@ -40,13 +40,13 @@ class PeakMemory:
 
     def _sample(self) -> None:
         while not self._stop.is_set():
-            self.peak_mb = max(self.peak_mb, (_status_kb("VmRSS") or 0.0) / 1024.0)
+            self.peak_mb = max(self.peak_mb, (status_kb("VmRSS") or 0.0) / 1024.0)
             self._stop.wait(0.02)
 
     def __exit__(self, *exc: object) -> None:
         if self._hwm:
-            self.peak_mb = (_status_kb("VmHWM") or 0.0) / 1024.0
+            self.peak_mb = (status_kb("VmHWM") or 0.0) / 1024.0
         else:
             self._stop.set()
             self._thread.join()
-            self.peak_mb = max(self.peak_mb, (_status_kb("VmRSS") or 0.0) / 1024.0)
+            self.peak_mb = max(self.peak_mb, (status_kb("VmRSS") or 0.0) / 1024.0)

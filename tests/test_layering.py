@@ -169,3 +169,104 @@ def test_the_benchmark_check_sees_the_old_ways_into_tests():
     )
     assert len(benchmark_reaches_into_tests(old)) == 4
     assert benchmark_reaches_into_tests("from relags.references.scenes import unit\nimport numpy\n") == []
+
+
+# --------------------------------------------------------------------------- private names (issue 20)
+
+SCANNED = ("relags", "flows", "benchmarks", "tests")
+OWNED = ("relags", "flows")
+
+PRIVATE_USES = {
+    "tests/render/test_rasterize.py": {"relags.render._cpu"},
+    "tests/render/test_torch.py": {"relags.render._torch.rasterize_torch"},
+    "tests/render/test_torch_memory.py": {"relags.render._torch"},
+    "tests/test_encoder_fit.py": {"relags._encoder_fit.resolve_auto", "relags._query_search.lerf_relevancy"},
+    "tests/test_query.py": {"relags._query_search.largest_drop_cut"},
+}
+"""Underscored names still used from outside their package, each a test of that module's own
+internals: the numba kernels and the torch reference rasteriser (tests/render compare them with the
+slow reference), and two relags-level helpers of modules another branch is reworking (relags/query.py,
+relags/graph/); renaming those is left to that work. The test fails on any new use and when one
+of these is gone (drop it)."""
+
+
+def _is_private(part: str) -> bool:
+    return part.startswith("_") and not (part.startswith("__") and part.endswith("__"))
+
+
+def _kind(dotted: str) -> str | None:
+    p = ROOT.joinpath(*dotted.split("."))
+    return "pkg" if (p / "__init__.py").is_file() else "mod" if p.with_suffix(".py").is_file() else None
+
+
+def private_owner(dotted: str) -> str | None:
+    """The package that owns the first underscored part of ``relags.a._b.c`` (None when all public)."""
+    parts = dotted.split(".")
+    if parts[0] not in OWNED:
+        return None
+    for i, part in enumerate(parts[1:], 1):
+        if _is_private(part):
+            owner = ".".join(parts[:i])
+            return owner.rsplit(".", 1)[0] if _kind(owner) == "mod" else owner
+    return None
+
+
+def _imported_names(tree: ast.AST, here: str) -> list[str]:
+    """Dotted names one module imports (``from a import b``: ``a.b``) and the ``mod._x`` attributes
+    it reads from modules it imported."""
+    modules, out = {}, []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out += [a.name for a in node.names]
+            modules.update({a.asname: a.name for a in node.names if a.asname})
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                pkg = here.split(".")[: len(here.split(".")) - (node.level - 1)]
+                base = ".".join(pkg + ([base] if base else []))
+            for a in node.names:
+                out.append(f"{base}.{a.name}")
+                if _kind(f"{base}.{a.name}"):
+                    modules[a.asname or a.name] = f"{base}.{a.name}"
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id in modules:
+            if _is_private(node.attr):
+                out.append(f"{modules[node.value.id]}.{node.attr}")
+    return out
+
+
+def private_uses(path: Path, source: str) -> set[str]:
+    """Underscored names of relags/flows that ``path`` (a file of the repository) uses from outside
+    the package owning them (a subpackage of the owner counts as inside)."""
+    here = ".".join(path.relative_to(ROOT).parent.parts)
+    bad = set()
+    for name in _imported_names(ast.parse(source), here):
+        own = private_owner(name)
+        if own is not None and here != own and not here.startswith(own + "."):
+            bad.add(name)
+    return bad
+
+
+def test_no_module_uses_an_underscored_name_of_another_package():
+    found = {}
+    for top in SCANNED:
+        for p in sorted((ROOT / top).rglob("*.py")):
+            uses = private_uses(p, p.read_text())
+            if uses:
+                found[p.relative_to(ROOT).as_posix()] = uses
+    new = {k: sorted(v - PRIVATE_USES.get(k, set())) for k, v in found.items() if v - PRIVATE_USES.get(k, set())}
+    assert new == {}, "make these public (rename, update the callers) or stop using them from outside"
+    gone = {k: sorted(v - found.get(k, set())) for k, v in PRIVATE_USES.items() if v - found.get(k, set())}
+    assert gone == {}, "no longer used from outside: drop them from PRIVATE_USES"
+
+
+def test_the_private_name_check_sees_imports_modules_and_attributes():
+    src = (
+        "from relags.hierarchy.build import knn_inputs, _secret\nfrom relags.hierarchy import merge_kernels, _x\n"
+        "import relags.render._cpu\nfrom relags import manifest as M\nM._input_hash\nfrom numpy import _core\n"
+        "from relags.render.result import RasterResult\n"
+    )
+    got = private_uses(ROOT / "benchmarks" / "x.py", src)
+    assert got == {"relags.hierarchy.build._secret", "relags.hierarchy._x", "relags.render._cpu", "relags.manifest._input_hash"}
+    assert private_uses(ROOT / "relags" / "hierarchy" / "merge.py", "from relags.hierarchy.build import _secret\n") == set()
+    assert private_uses(ROOT / "relags" / "eval" / "x.py", "from relags._encoder_fit import resolve_auto\n") == set()

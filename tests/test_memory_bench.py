@@ -20,7 +20,7 @@ def _bench():
 def test_memory_benchmark_reports_every_step_of_the_real_pipeline(tmp_path, capsys):
     import relags.hierarchy.build as H
 
-    before = {n: getattr(H, n) for n in ("_knn_inputs", "trace_views", "compute_superpoints", "merge_levels")}
+    before = {n: getattr(H, n) for n in ("knn_inputs", "trace_views", "compute_superpoints", "merge_levels")}
     mem = _bench()
     inputs = write_scene(tmp_path / "scene", *planted(n_boxes=2, n_views=4))
     res = mem.bench_stages(inputs, tmp_path, ("hierarchy.cp_threads=1",), warm=False)

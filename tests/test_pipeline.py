@@ -131,7 +131,7 @@ def test_a_truncated_ply_fails_the_load_stage_with_one_line_naming_the_file(tmp_
 
 def test_peak_memory_covers_an_allocation_made_inside_the_block():
     with PM.PeakMemory() as outer:
-        base = (PM._status_kb("VmRSS") or 0) / 1024
+        base = (PM.status_kb("VmRSS") or 0) / 1024
         block = np.ones(160 * 2**20 // 8)  # 160 MiB, touched
         block.sum()
         del block

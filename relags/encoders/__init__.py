@@ -36,7 +36,7 @@ class TextEncoder(Protocol):
         ...
 
 
-def _unit(x: np.ndarray) -> np.ndarray:
+def unit_rows(x: np.ndarray) -> np.ndarray:
     x = np.asarray(x, dtype=np.float32)
     n = np.linalg.norm(x, axis=-1, keepdims=True)
     return x / np.maximum(n, 1e-12)
@@ -113,7 +113,7 @@ class SentenceTransformerEncoder(MemoEncoder):
 
     def _one(self, text: str) -> np.ndarray:
         vec = self._model.encode([text], batch_size=1, convert_to_numpy=True, show_progress_bar=False)
-        return _unit(vec)[0]
+        return unit_rows(vec)[0]
 
 
 @functools.lru_cache(maxsize=8)

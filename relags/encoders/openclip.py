@@ -149,7 +149,7 @@ def load_openclip(spec: str) -> OpenCLIPEncoder:
     """Build the text tower of ``ARCH`` and fill it from the local file (every text key used, every
     parameter filled); one :class:`InputError` line naming the file on any failure."""
     from relags.encoders import one_torch_thread
-    from relags.encoders._clip_keys import build_text_tower
+    from relags.encoders.clip_keys import build_text_tower
 
     arch, path = parse_spec(spec)
     if not path.is_file():

@@ -74,7 +74,7 @@ def eval_3dssg(inputs: SceneInputs, outputs, cfg: RunConfig) -> list[dict]:
     from relags.datasets.layout import dataset_yaml
     from relags.datasets.threedssg import load_3dssg_gt
     from relags.datasets.vocab import classes160, predicates
-    from relags.eval._ssg import ssg_scores
+    from relags.eval.ssg import ssg_scores
     from relags.eval.recall import dense_triplet_recall, object_recall, predicate_recall, triplet_recall
 
     y = dataset_yaml("3dssg")

@@ -98,7 +98,7 @@ def diagnostic_rows(outputs, cfg, gt: dict | None = None) -> list[dict]:
 def part_match_iou(parts: np.ndarray, level2: np.ndarray) -> float:
     """Mean over ground-truth parts of the best IoU with a level-2 cluster (pruned Gaussians, −1,
     count as misses): how well a tree search that descends to level 2 can hit a part."""
-    from relags.hierarchy._quality import best_match_iou
+    from relags.hierarchy.quality import best_match_iou
 
     if parts.shape != level2.shape:
         return math.nan

@@ -290,7 +290,7 @@ def train(scans: Sequence[ScanGraph], encoder, cfg: TrainConfig = TrainConfig(),
     return TrainResult(model, history, val_res, tuple(s.name for s in tr), tuple(s.name for s in val), cfg, time.perf_counter() - t0)
 
 
-def _recall_json(r: RecallResult) -> dict:
+def recall_json(r: RecallResult) -> dict:
     return {
         "overall": {f"R@{k}": v for k, v in r.overall.items()},
         "per_predicate": {p: {f"R@{k}": v for k, v in d.items()} for p, d in r.per_predicate.items()},
@@ -358,13 +358,13 @@ def save_model(result: TrainResult, encoder, out: str | Path, dataset: dict, hol
             "threads": torch.get_num_threads(),
             "machine": platform.machine(),
         },
-        "metrics": {"validation": _recall_json(result.val)},
+        "metrics": {"validation": recall_json(result.val)},
         "int8": int8_meta(out, q, digest),
     }
     if spec and spec != "auto":
         meta["node_feature_encoder_spec"] = meta["predicate_encoder_spec"] = absolute_spec(spec)
     if holdout is not None:
-        meta["metrics"]["holdout"] = _recall_json(holdout)
+        meta["metrics"]["holdout"] = recall_json(holdout)
     path = out.with_suffix(".json")
     from relags.atomic import atomic_write
 

@@ -13,7 +13,7 @@ import numpy as np
 
 from relags.config import HierarchyConfig, LiftConfig, RenderConfig
 from relags.errors import InputError
-from relags.hierarchy._features import splat_normals, view_colors
+from relags.hierarchy.features import splat_normals, view_colors
 from relags.hierarchy.knn import KnnGraph, knn_graph_6d, knn_points
 from relags.hierarchy.merge import merge_levels
 from relags.hierarchy.reweight import EdgeVotes, reweight_distances
@@ -96,7 +96,7 @@ class Hierarchy:
         return Hierarchy(labels, parents, sizes, **kw)
 
 
-def _knn_inputs(scene: GaussianScene, cfg: HierarchyConfig):
+def knn_inputs(scene: GaussianScene, cfg: HierarchyConfig):
     rgb = view_colors(scene, cfg.sh_viewpoint)
     return rgb, knn_graph_6d(scene.means, rgb, cfg.knn_k, cfg.knn_color_weight, cfg.knn_radius)
 
@@ -135,7 +135,7 @@ def build_hierarchy(
     t: dict[str, float] = {}
 
     t0 = time.perf_counter()
-    rgb, graph = _knn_inputs(sub, cfg)
+    rgb, graph = knn_inputs(sub, cfg)
     normals = splat_normals(sub)
     t["knn"] = time.perf_counter() - t0
 

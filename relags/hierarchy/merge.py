@@ -15,7 +15,7 @@ from typing import Sequence
 import numpy as np
 from jaxtyping import Int
 
-from relags.hierarchy import _graph
+from relags.hierarchy import merge_kernels
 from relags.hierarchy.views import ViewLabels
 
 log = logging.getLogger(__name__)
@@ -67,7 +67,7 @@ def primitive_graph(gauss_nbr: Int[np.ndarray, "N k"], prim: Int[np.ndarray, "N"
     key = np.unique(np.concatenate([a * n_prim + b, b * n_prim + a]))
     s1, t1 = key // n_prim, key % n_prim
     ptr1 = _indptr(s1, n_prim)
-    ptr2, t2 = _graph.hop2_lists(ptr1, t1)
+    ptr2, t2 = merge_kernels.hop2_lists(ptr1, t1)
     s2 = np.repeat(np.arange(n_prim, dtype=np.int64), np.diff(ptr2))
     src = np.concatenate([s1, s2])
     dst = np.concatenate([t1, t2])
@@ -116,7 +116,7 @@ def primitive_adjacency(graph: PrimitiveGraph, prim, sizes, cache: ViewLabels, l
         if idx.size == 0:
             continue
         a_ptr, a_mask, a_val, cov = view_histograms(idx, lab, prim, sizes)
-        _graph.accumulate_pairs(graph.ps, graph.pt, a_ptr, a_mask, a_val, cov, num, den)
+        merge_kernels.accumulate_pairs(graph.ps, graph.pt, a_ptr, a_mask, a_val, cov, num, den)
     pair_adj = np.divide(num, den, out=np.zeros_like(num), where=den > 0)
     return pair_adj[graph.pair]
 
@@ -129,9 +129,9 @@ def merge_level(
     sizes = np.bincount(prim, minlength=n_prim).astype(np.int64)
     graph = primitive_graph(gauss_nbr, prim, n_prim)
     adj = primitive_adjacency(graph, prim, sizes, cache, level)
-    region, m = _graph.region_grow(graph.indptr, graph.nbr, graph.hop, adj, sizes.astype(np.float64), float(thres))
+    region, m = merge_kernels.region_grow(graph.indptr, graph.nbr, graph.hop, adj, sizes.astype(np.float64), float(thres))
     if last:
-        region, m = _graph.merge_small(
+        region, m = merge_kernels.merge_small(
             region.copy(), m, graph.indptr, graph.nbr, graph.hop, adj, sizes, small_max_primitives, small_min_gaussians
         )
     log.info("level %d: %d primitives -> %d regions", level + 1, n_prim, m)

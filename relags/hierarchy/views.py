@@ -18,7 +18,7 @@ import numpy as np
 
 from relags.config import HierarchyConfig, RenderConfig
 from relags.errors import FeatureError
-from relags.hierarchy._labels import assign_labels_idx, label_map, random_codes
+from relags.hierarchy.mask_labels import assign_labels_idx, label_map, random_codes
 from relags.scene import Camera, GaussianScene, ViewLanguage
 
 log = logging.getLogger(__name__)
@@ -79,7 +79,7 @@ class ViewLabels:
         """Build from dense (N,) label arrays labels[l][v] and (N,) bool visibility per view."""
         n = int(np.asarray(visible[0]).size) if len(visible) else int(np.asarray(labels[0][0]).size)
         idx = [[np.flatnonzero(np.asarray(x) >= 0).astype(np.int32) for x in lv] for lv in labels]
-        lab = [[_compact(np.asarray(x)[i]) for x, i in zip(lv, il)] for lv, il in zip(labels, idx)]
+        lab = [[compact_labels(np.asarray(x)[i]) for x, i in zip(lv, il)] for lv, il in zip(labels, idx)]
         nm = [[int(np.asarray(x).max()) + 1 if np.any(np.asarray(x) >= 0) else 0 for x in lv] for lv in labels]
         vis = [np.packbits(np.asarray(v, bool)) for v in visible]
         names = tuple(names) if names is not None else tuple(str(v) for v in range(len(visible)))
@@ -94,7 +94,7 @@ def labelled_gaussians(trace, codes, reached: np.ndarray, tau: float) -> tuple[n
     return reached[ok], lv[ok]
 
 
-def _compact(lab: np.ndarray) -> np.ndarray:
+def compact_labels(lab: np.ndarray) -> np.ndarray:
     return lab.astype(np.int16) if (lab.size == 0 or lab.max() < 32767) else lab.astype(np.int32)
 
 
@@ -185,7 +185,7 @@ def trace_views(
         for li in range(n_lv):
             sel, lv = labelled_gaussians(res.trace[li], vm.level_codes[li], reached, cfg.merge_tau)
             idx[li].append(sel)
-            lab[li].append(_compact(lv))
+            lab[li].append(compact_labels(lv))
             n_masks[li].append(vm.n_masks[li])
             if li == 0 and votes is not None and not extra:
                 votes.add_labelled(sel, lv, res.depth)

@@ -2,7 +2,7 @@
 
 open_clip imports torchvision at module level for its PIL transforms (``transform.py``) and for
 ``FrozenBatchNorm2d`` (``utils.py``, ResNet towers only). Neither is used here: the crops are made
-as LangSplat makes them (:mod:`relags.preprocess._crops`) and the tower is a ViT. Where torchvision
+as LangSplat makes them (:mod:`relags.preprocess.crops`) and the tower is a ViT. Where torchvision
 is missing, or present but unusable (PyPI's torchvision beside the CPU build of torch 2.13 fails
 with "operator torchvision::nms does not exist"), open_clip is imported with a stand-in that only
 defines those names, each raising when used; the stand-in leaves ``sys.modules`` right after the

@@ -1,6 +1,6 @@
 """Mask features: the OpenCLIP ViT-B-16 image tower on each mask's square crop (LangSplat).
 
-LangSplat encodes each mask's crop (:mod:`relags.preprocess._crops`) with OpenCLIP ViT-B-16
+LangSplat encodes each mask's crop (:mod:`relags.preprocess.crops`) with OpenCLIP ViT-B-16
 (laion2b_s34b_b88k) in fp16 on the GPU: pixels / 255, normalised with CLIP's mean and std, the
 image embedding L2-normalised and stored at fp16 precision (``.half()``, then float32 in
 ``_f.npy``). Here the model runs in fp16 on CUDA and in fp32 on the CPU (fp16 matmuls on a CPU are

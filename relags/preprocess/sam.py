@@ -5,7 +5,7 @@ import torchvision (``batched_nms``, a PIL resize); the model classes (``segment
 and mask utilities (``segment_anything.utils.amg``) need only torch and numpy. Where torchvision
 cannot be imported (here: PyPI's torchvision fails beside the CPU build of torch 2.13), those
 submodules are imported without running the package's ``__init__``. The generator itself is
-:mod:`relags.preprocess._amg` (LangSplat's four-level variant, which the package lacks).
+:mod:`relags.preprocess.amg` (LangSplat's four-level variant, which the package lacks).
 
 Architectures are the package's registry (``build_sam_vit_h/l/b``): ViT with patch 16, window 14,
 prompt dim 256, 3 multimask outputs; vit_h 1280-d × 32 blocks, 16 heads, global attention at

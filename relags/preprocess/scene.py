@@ -1,7 +1,7 @@
 """Images to LangSplat language features, per image and per scene folder (resumable).
 
 Per image, as LangSplat's ``preprocess.py``: read (RGB), cap the size (:func:`capped_size`), SAM's
-automatic masks at four levels (:mod:`relags.preprocess._amg`), LangSplat's mask NMS per level
+automatic masks at four levels (:mod:`relags.preprocess.amg`), LangSplat's mask NMS per level
 (:func:`mask_nms`, scores = stability × predicted IoU, kept masks in SAM's order), one OpenCLIP
 embedding per mask crop (:mod:`relags.preprocess.clip`), written as ``<stem>_s.npy`` / ``<stem>_f.npy``.
 
@@ -90,7 +90,7 @@ def read_image(path: str | Path, resolution: int = -1) -> np.ndarray:
     """(H, W, 3) uint8 RGB at LangSplat's preprocessing size (bilinear, no antialiasing, like cv2.resize)."""
     from PIL import Image, UnidentifiedImageError
 
-    from relags.preprocess._crops import resize_linear
+    from relags.preprocess.crops import resize_linear
 
     try:
         with Image.open(path) as im:
@@ -106,8 +106,8 @@ def preprocess_image(image: np.ndarray, models: Models, cfg: PreprocessConfig, n
     """One (H, W, 3) uint8 RGB image's four levels as a :class:`ViewLanguage` named ``name``."""
     import torch
 
-    from relags.preprocess._amg import generate_levels
-    from relags.preprocess._crops import mask_crops
+    from relags.preprocess.amg import generate_levels
+    from relags.preprocess.crops import mask_crops
     from relags.preprocess.clip import encode_crops
     from relags.preprocess.nms import mask_nms
 

@@ -217,7 +217,7 @@ def _rasterize_cpu(scene, camera, color, dominant, max_weight, trace, background
     pair_max = ws.pairs("max", (n_pairs if max_weight else 0,), np.float32)
     pair_count = ws.pairs("count", (n_pairs if do_trace else 0,), np.int32)
     trace_out = np.zeros((S, n, Dc), np.float32) if do_trace else None
-    chunks = _tile_chunks(tile_off, S * Dc) if do_trace else [(0, ntx * nty)]
+    chunks = tile_chunks(tile_off, S * Dc) if do_trace else [(0, ntx * nty)]
     max_chunk = max((int(tile_off[t1] - tile_off[t0]) for t0, t1 in chunks), default=0) if do_trace else 0
     pair_trace = ws.pairs("trace", (max_chunk, S, Dc), np.float32)
     for t0, t1 in chunks:
@@ -254,7 +254,7 @@ def _rasterize_cpu(scene, camera, color, dominant, max_weight, trace, background
     )
 
 
-def _tile_chunks(tile_off: np.ndarray, floats_per_pair: int) -> list[tuple[int, int]]:
+def tile_chunks(tile_off: np.ndarray, floats_per_pair: int) -> list[tuple[int, int]]:
     """Consecutive tile ranges whose pair count × floats_per_pair stays under TRACE_CHUNK_FLOATS
     (a single tile may exceed it on its own)."""
     budget = max(1, TRACE_CHUNK_FLOATS // max(1, floats_per_pair))

@@ -44,13 +44,13 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from relags.synth import _synth_gt as gtw
-from relags.synth._synth_cameras import make_cameras
-from relags.synth._synth_gaussians import build_gaussians
-from relags.synth._synth_layout import layout_room
-from relags.synth._synth_masks import MaskDefects, features, make_masks, outlier_texts, text_table
-from relags.synth._synth_objects import CLASSES, library_names
-from relags.synth._synth_relations import derive_relations, object_geometry
+from relags.synth import gt as gtw
+from relags.synth.cameras import make_cameras
+from relags.synth.gaussians import build_gaussians
+from relags.synth.layout import layout_room
+from relags.synth.masks import MaskDefects, features, make_masks, outlier_texts, text_table
+from relags.synth.objects import CLASSES, library_names
+from relags.synth.relations import derive_relations, object_geometry
 from relags.datasets.base import SceneInputs, SceneRef, safe_join
 from relags.errors import DatasetError, InputError
 

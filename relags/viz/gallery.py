@@ -116,7 +116,7 @@ def _renders(out: SceneOutput, cfg, view: int | None, truth, render_side: int, d
     return {i: render_view(out.scene, scaled_camera(cams[i], render_side), device=device, near=near) for i in idx}
 
 
-def _scene_view(views: Mapping[int, ViewRender], truth, out: SceneOutput) -> tuple[int, str]:
+def scene_view(views: Mapping[int, ViewRender], truth, out: SceneOutput) -> tuple[int, str]:
     """The view showing the most GT objects (or top-level clusters) and a note saying so."""
     counts = {i: shown_objects(v, truth, out.labels[-1]) for i, v in views.items()}
     best = max(views, key=lambda i: (counts[i][0], -i))
@@ -196,7 +196,7 @@ def gallery(
         scene_out_dir: a scene output folder (``gaussians.parquet``, ``clusters.parquet``,
             ``edges.parquet``, ``manifest.json`` naming the input PLY and cameras).
         view: index of the camera to render; default (None): the levels in the view of
-            :func:`_scene_view` and each query in the view where its selection is largest and
+            :func:`scene_view` and each query in the view where its selection is largest and
             most central (:func:`relags.viz.views.placement_score`; a view with GT for it first).
         queries: query texts (``"s|p|o"`` for a triplet); default (None): an object-level, a
             part-level (:func:`default_queries`) and a triplet query (:func:`default_triplet`).
@@ -222,7 +222,7 @@ def gallery(
     cfg = run_config(out)
     truth = scene_truth(out)
     views = _renders(out, cfg, view, truth, render_side, device)
-    sv, note = _scene_view(views, truth, out)
+    sv, note = scene_view(views, truth, out)
     v = views[sv]
     items = _level_items(out, v, sv, note, max_width)
     names, encoder = _names_and_encoder(out, cfg, vocabulary, queries, encoder)

@@ -166,7 +166,7 @@ def test_3dssg_a_pair_annotated_in_a_later_split_is_scored_with_its_predicate_no
 
     from relags.config import RunConfig
     from relags.eval import evaluate_scene
-    from relags.eval._ssg import ssg_scores
+    from relags.eval.ssg import ssg_scores
 
     enc = FakeEncoder()
     monkeypatch.setattr("relags.eval.scene_data.encode", lambda name, texts: enc.encode(texts))

@@ -231,7 +231,7 @@ def test_hidden_floaters_get_no_weight_in_any_view(root, other):
 
 
 def test_outlier_share_is_as_configured_and_the_features_say_so(root):
-    from relags.synth._synth_objects import CLASSES
+    from relags.synth.objects import CLASSES
     from relags.encoders import get_encoder
     from relags.io.language import read_language_features
 

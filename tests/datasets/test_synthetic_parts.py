@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 from reference.synthetic import majority_loop, prim_boundary_points, quat_to_matrix, rasterize_polygon_loop
 
-from relags.synth import _synth_objects as lib
+from relags.synth import objects as lib
 from relags.datasets import vocab
-from relags.synth._synth_gaussians import mat_to_quat
-from relags.synth._synth_gt import mask_polygons
-from relags.synth._synth_layout import Room, shell
-from relags.synth._synth_masks import MaskDefects, majority, make_masks, merge, miss, split
-from relags.synth._synth_prims import Prim, rot_x, rot_z, sample_surface
-from relags.synth._synth_relations import derive_relations, object_geometry
+from relags.synth.gaussians import mat_to_quat
+from relags.synth.gt import mask_polygons
+from relags.synth.layout import Room, shell
+from relags.synth.masks import MaskDefects, majority, make_masks, merge, miss, split
+from relags.synth.prims import Prim, rot_x, rot_z, sample_surface
+from relags.synth.relations import derive_relations, object_geometry
 
 
 def test_vocabularies_are_the_published_lists(vocab_dir):

@@ -59,7 +59,7 @@ def test_open_clip_tokenizer_ships_in_the_package_and_gives_clip_ids_offline():
 
 def test_open_clip_architectures_are_read_from_the_package_configs_without_a_model():
     from relags.encoders import encoder_dim
-    from relags.encoders._clip_keys import hf_config
+    from relags.encoders.clip_keys import hf_config
     from relags.encoders.openclip import arch_config
     from relags.errors import InputError
 

@@ -24,14 +24,14 @@ def test_rasterising_stages_ask_dask_for_a_gpu_only_when_the_device_is_cuda(tiny
     import dask
 
     from flows.plan import build_plan
-    from flows.scene_flow import _gpu_annotation
+    from flows.scene_flow import gpu_annotation
 
     cpu = build_plan("synthetic", tiny_root, tmp_path).specs[0]
     cuda = build_plan("synthetic", tiny_root, tmp_path / "c", overrides=("render.device=cuda",)).specs[0]
-    with _gpu_annotation(cuda, "hierarchy"):
+    with gpu_annotation(cuda, "hierarchy"):
         assert dask.get_annotations() == {"resources": {"GPU": 1}}
     for spec, stage in ((cuda, "graph"), (cuda, "evaluate"), (cpu, "prune")):
-        with _gpu_annotation(spec, stage):
+        with gpu_annotation(spec, stage):
             assert "resources" not in dask.get_annotations()
 
 

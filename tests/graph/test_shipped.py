@@ -12,7 +12,7 @@ from relags.graph.card import pooled
 from relags.graph.data import read_dataset
 from relags.graph.model import torch_from_onnx
 from relags.graph.predict import SHIPPED_MODEL, GraphModel
-from relags.graph.train import _recall_json, class_embeddings, evaluate, evaluation_graphs, torch_predictor
+from relags.graph.train import recall_json, class_embeddings, evaluate, evaluation_graphs, torch_predictor
 from relags.graph.vocab import GEOMETRIC_PREDICATES, predicate_embeddings
 
 HOLDOUT = Path(__file__).resolve().parent / "data" / "synthetic_holdout"
@@ -53,7 +53,7 @@ def test_shipped_model_reaches_090_r3_on_geometric_predicates_and_an_untrained_o
     assert len(scans) == 3
     graphs = evaluation_graphs(scans, class_embeddings(scans, minilm), 0.2, 0.6, seed=1)
     pe = predicate_embeddings(minilm)
-    shipped = _recall_json(evaluate(GraphModel.load().predict, graphs, pe))
+    shipped = recall_json(evaluate(GraphModel.load().predict, graphs, pe))
     r3 = pooled(shipped, GEOMETRIC_PREDICATES, 3)
     assert r3 >= 0.9, shipped["per_predicate"]
     torch.manual_seed(0)
@@ -62,5 +62,5 @@ def test_shipped_model_reaches_090_r3_on_geometric_predicates_and_an_untrained_o
         for name, p in untrained.named_parameters():  # fresh initialisation, same descriptor statistics
             mod = untrained.get_submodule(name.rsplit(".", 1)[0])
             mod.reset_parameters()
-    base = _recall_json(evaluate(torch_predictor(untrained), graphs, pe))
+    base = recall_json(evaluate(torch_predictor(untrained), graphs, pe))
     assert pooled(base, GEOMETRIC_PREDICATES, 3) < r3 - 0.3

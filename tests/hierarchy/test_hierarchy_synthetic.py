@@ -12,7 +12,7 @@ from reference.hierarchy_merge import best_match_iou_loop  # noqa: E402
 
 from relags.config import HierarchyConfig, LiftConfig, PruneConfig  # noqa: E402
 from relags.hierarchy import build_hierarchy  # noqa: E402
-from relags.hierarchy._quality import best_match_iou  # noqa: E402
+from relags.hierarchy.quality import best_match_iou  # noqa: E402
 from relags.lift import aggregate_features  # noqa: E402
 
 

@@ -9,7 +9,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from reference.hierarchy_graph import knn_bruteforce  # noqa: E402
 
-from relags.hierarchy._features import quat_to_rotmat, sh_basis, splat_normals, view_colors  # noqa: E402
+from relags.hierarchy.features import quat_to_rotmat, sh_basis, splat_normals, view_colors  # noqa: E402
 from relags.hierarchy.knn import edge_list, knn_graph_6d, knn_points  # noqa: E402
 from relags.scene import SH_C0, GaussianScene  # noqa: E402
 

@@ -10,7 +10,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from reference.hierarchy_merge import adjacency_loop, merge_small_loop, neighbourhoods, region_grow_loop  # noqa: E402
 
-from relags.hierarchy import _graph  # noqa: E402
+from relags.hierarchy import merge_kernels  # noqa: E402
 from relags.hierarchy.knn import knn_points  # noqa: E402
 from relags.hierarchy.merge import merge_levels, primitive_adjacency, primitive_graph  # noqa: E402
 from relags.hierarchy.views import ViewLabels  # noqa: E402
@@ -83,7 +83,7 @@ def _grow_inputs(seed):
 @pytest.mark.parametrize("seed,thres", [(0, 0.9), (1, 0.7), (2, 0.5), (3, 0.8)])
 def test_region_growing_matches_the_reference(seed, thres):
     g, sizes, adj, hop1, hop2, adj_d = _grow_inputs(seed)
-    region, m = _graph.region_grow(g.indptr, g.nbr, g.hop, adj, sizes.astype(np.float64), thres)
+    region, m = merge_kernels.region_grow(g.indptr, g.nbr, g.hop, adj, sizes.astype(np.float64), thres)
     ref, mr = region_grow_loop(hop1, hop2, adj_d, sizes.tolist(), thres)
     assert m == mr
     np.testing.assert_array_equal(region, ref)
@@ -92,8 +92,8 @@ def test_region_growing_matches_the_reference(seed, thres):
 @pytest.mark.parametrize("seed,thres,min_gauss", [(0, 0.9, 20), (1, 0.95, 30), (2, 0.99, 40)])
 def test_small_region_merging_matches_the_reference(seed, thres, min_gauss):
     g, sizes, adj, hop1, hop2, adj_d = _grow_inputs(seed)
-    region, m = _graph.region_grow(g.indptr, g.nbr, g.hop, adj, sizes.astype(np.float64), thres)
-    fast, mf = _graph.merge_small(region.copy(), m, g.indptr, g.nbr, g.hop, adj, sizes, 2, min_gauss)
+    region, m = merge_kernels.region_grow(g.indptr, g.nbr, g.hop, adj, sizes.astype(np.float64), thres)
+    fast, mf = merge_kernels.merge_small(region.copy(), m, g.indptr, g.nbr, g.hop, adj, sizes, 2, min_gauss)
     ref, mr = merge_small_loop(region.tolist(), hop1, adj_d, sizes.tolist(), 2, min_gauss)
     assert mf == mr and mf < m, "the planted thresholds leave small regions to merge"
     np.testing.assert_array_equal(fast, ref)
@@ -107,7 +107,7 @@ def test_small_regions_without_a_non_pending_neighbour_stay_their_own_clusters()
     adj = np.array([0.0, 0.0])
     sizes = np.array([3, 4, 5])
     region = np.array([0, 1, 2])
-    out, m = _graph.merge_small(region, 3, indptr, nbr, hop, adj, sizes, 2, 20)
+    out, m = merge_kernels.merge_small(region, 3, indptr, nbr, hop, adj, sizes, 2, 20)
     assert m == 3 and out.tolist() == [0, 1, 2]
 
 

@@ -8,7 +8,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from reference.hierarchy_graph import labels_loop, votes_loop  # noqa: E402
 
-from relags.hierarchy._labels import assign_labels, label_map, random_codes  # noqa: E402
+from relags.hierarchy.mask_labels import assign_labels, label_map, random_codes  # noqa: E402
 from relags.hierarchy.knn import knn_points  # noqa: E402
 from relags.hierarchy.reweight import EdgeVotes, reweight_distances  # noqa: E402
 
@@ -90,7 +90,7 @@ def test_labels_decided_near_ties_and_the_threshold_match_the_loop_reference():
     cosines within the float32 margin of τ go through the exact float64 rescoring. (Within ~1e-7
     of τ the kernel, which takes the codes as unit, and the reference, which divides by their
     float32 norms, may legitimately differ: the offsets stay above that.)"""
-    from relags.hierarchy._labels import _CHUNK, _assign_idx
+    from relags.hierarchy.mask_labels import CHUNK, assign_idx
 
     rng = np.random.default_rng(3)
     codes = random_codes(30, 20, seed=1, view=0, level=0)
@@ -117,8 +117,8 @@ def test_labels_decided_near_ties_and_the_threshold_match_the_loop_reference():
     # The hard rows really took the exact path.
     idx = np.arange(10, dtype=np.int64)
     out = np.full(10, -1, np.int32)
-    n_exact = np.zeros((10 + _CHUNK - 1) // _CHUNK, np.int64)
-    _assign_idx(trace, np.ascontiguousarray(codes, np.float32), idx, tau, 4e-6, out, n_exact)
+    n_exact = np.zeros((10 + CHUNK - 1) // CHUNK, np.int64)
+    assign_idx(trace, np.ascontiguousarray(codes, np.float32), idx, tau, 4e-6, out, n_exact)
     assert n_exact.sum() >= 7
 
 

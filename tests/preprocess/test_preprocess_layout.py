@@ -60,7 +60,7 @@ def _check_views(seen, folder, tmp_path):
 
 def test_writer_reproduces_the_synthetic_generators_files_bit_for_bit(tmp_path):
     """The generator's own steps (make_masks, features, write_language_features) on planted id maps."""
-    from relags.synth._synth_masks import MaskDefects, features, make_masks
+    from relags.synth.masks import MaskDefects, features, make_masks
     from relags.io.language import write_language_features
 
     rng = np.random.default_rng(11)

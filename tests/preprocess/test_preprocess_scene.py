@@ -12,8 +12,8 @@ import pytest
 from PIL import Image
 
 from relags.errors import InputError
-from relags.preprocess._amg import box_nms, remove_small_regions
-from relags.preprocess._crops import sam_box, square_crop
+from relags.preprocess.amg import box_nms, remove_small_regions
+from relags.preprocess.crops import sam_box, square_crop
 from relags.preprocess.scene import list_images, read_image
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "flows"))
@@ -136,7 +136,7 @@ def test_checkpoints_saved_from_the_architectures_load_back_through_the_real_pat
     """The checkpoint code paths (not random_weights) on state dicts of the real architectures."""
     import torch
 
-    from relags.preprocess._sam_predict import encode_image
+    from relags.preprocess.sam_predict import encode_image
     from relags.preprocess.clip import encode_crops, load_clip
     from relags.preprocess.sam import load_sam
 

@@ -1,7 +1,7 @@
 """A random OpenCLIP checkpoint with the real key names and shapes, and a plain float64 text tower.
 
 The keys are written out here from the architecture (OpenAI CLIP's layout, which open_clip keeps),
-independently of ``relags.encoders._clip_keys``. The forward pass is the textbook one: token +
+independently of ``relags.encoders.clip_keys``. The forward pass is the textbook one: token +
 position embeddings; per layer x += out_proj(causal multi-head attention(LN1 x)), x += c_proj(GELU(
 c_fc(LN2 x))); LN_final; the end-of-text token's state (its id, 49407, is the largest) @ projection.
 """

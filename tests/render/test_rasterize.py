@@ -145,7 +145,7 @@ def test_results_do_not_depend_on_tiling_or_trace_chunks(kind, monkeypatch):
     labels, codes = _labels_codes(37, 53, s=3, c=7, dc=5, seed=9)
     r, _ = _compare(scene, cam, labels, codes)
     monkeypatch.setattr(rz, "TRACE_CHUNK_FLOATS", 64)  # forces one chunk per few tiles
-    assert len(rz._tile_chunks(np.array([0, 10, 20, 30, 40]), 15)) == 4
+    assert len(rz.tile_chunks(np.array([0, 10, 20, 30, 40]), 15)) == 4
     r2 = rasterize(scene, cam, color=False, max_weight=True, trace=(labels, codes))
     np.testing.assert_allclose(r2.trace, r.trace, rtol=0, atol=1e-6)
     assert np.array_equal(r2.trace_count, r.trace_count)

@@ -32,7 +32,7 @@ def test_placement_prefers_a_large_central_selection():
 
 
 def test_the_scene_view_is_the_one_showing_the_most_ground_truth_objects():
-    from relags.viz.gallery import _scene_view
+    from relags.viz.gallery import scene_view
 
     inst = np.array([0, 1, 2, 3, -1])
     few = np.zeros((10, 10), np.int32)  # Gaussian 0 everywhere: one object
@@ -44,9 +44,9 @@ def test_the_scene_view_is_the_one_showing_the_most_ground_truth_objects():
         labels = np.zeros((1, 5), np.int32)
 
     assert shown_objects(views[3], SceneTruth({}, inst), Out.labels[-1]) == (4, "GT objects")
-    assert _scene_view(views, SceneTruth({}, inst), Out) == (3, "4 GT objects, the most of 2 views tried")
+    assert scene_view(views, SceneTruth({}, inst), Out) == (3, "4 GT objects, the most of 2 views tried")
     # without GT: top-level clusters; here every Gaussian is cluster 0, a tie: the first view
-    assert _scene_view(views, SceneTruth(), Out)[0] == 0
+    assert scene_view(views, SceneTruth(), Out)[0] == 0
 
 
 def _box_polygon(obj_cols):

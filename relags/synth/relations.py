@@ -29,8 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from relags.synth._synth_layout import Room
-from relags.synth._synth_prims import Samples, rot_z, sample_surface
+from relags.synth.layout import Room
+from relags.synth.prims import Samples, rot_z, sample_surface
 
 TOL = 0.01
 REL_SPACING = 0.03

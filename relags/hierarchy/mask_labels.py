@@ -43,7 +43,7 @@ def label_map(local: Int[np.ndarray, "H W"], n_masks: int, offset: int) -> Int[n
     return np.where(local >= 0, local + offset, offset + n_masks).astype(np.int32)
 
 
-_CHUNK = 1024
+CHUNK = 1024
 """Gaussians per parallel work item of the labelling kernel."""
 
 _TIE = 4e-6
@@ -53,7 +53,7 @@ the threshold are recomputed in float64."""
 
 
 @nb.njit(parallel=True, fastmath=True, cache=True)
-def _assign_idx(trace, codes32, idx, tau, tie, out, n_exact):  # pragma: no cover - compiled
+def assign_idx(trace, codes32, idx, tau, tie, out, n_exact):  # pragma: no cover - compiled
     """out[q] = label of Gaussian idx[q] (out pre-filled with −1); n_exact[chunk] counts rechecks.
 
     Per chunk of Gaussians, all K + 1 scores come from one float32 matrix product (codes × traces);
@@ -64,10 +64,10 @@ def _assign_idx(trace, codes32, idx, tau, tie, out, n_exact):  # pragma: no cove
     """
     k1, dc = codes32.shape
     n = idx.size
-    n_chunks = (n + _CHUNK - 1) // _CHUNK
+    n_chunks = (n + CHUNK - 1) // CHUNK
     for b in nb.prange(n_chunks):
-        s0 = b * _CHUNK
-        m = min(n, s0 + _CHUNK) - s0
+        s0 = b * CHUNK
+        m = min(n, s0 + CHUNK) - s0
         tt = np.empty((dc, m), np.float32)
         nrm = np.empty(m, np.float64)
         for q in range(m):
@@ -148,10 +148,10 @@ def assign_labels_idx(
     if idx.size == 0 or codes.shape[0] == 0:
         return out
     tr = trace if (trace.dtype == np.float32 and trace.flags.c_contiguous) else np.ascontiguousarray(trace, np.float32)
-    n_exact = np.zeros((idx.size + _CHUNK - 1) // _CHUNK, np.int64)
+    n_exact = np.zeros((idx.size + CHUNK - 1) // CHUNK, np.int64)
     with _one_blas_thread():
         tie = max(_TIE, 3.0 * codes.shape[1] * 2.0**-24)
-        _assign_idx(tr, np.ascontiguousarray(codes, dtype=np.float32), idx, float(tau), tie, out, n_exact)
+        assign_idx(tr, np.ascontiguousarray(codes, dtype=np.float32), idx, float(tau), tie, out, n_exact)
     return out
 
 

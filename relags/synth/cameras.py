@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from relags.synth._synth_gaussians import _obj_bounds
-from relags.synth._synth_layout import Room
+from relags.synth.gaussians import _obj_bounds
+from relags.synth.layout import Room
 from relags.scene import Camera
 
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from relags.synth._synth_prims import Prim, rot_x, rot_z
+from relags.synth.prims import Prim, rot_x, rot_z
 
 WOOD = [(0.55, 0.38, 0.22), (0.68, 0.50, 0.32), (0.40, 0.27, 0.16), (0.78, 0.66, 0.48)]
 PAINT = [(0.85, 0.85, 0.82), (0.30, 0.35, 0.45), (0.62, 0.20, 0.18), (0.25, 0.45, 0.35), (0.90, 0.75, 0.30)]

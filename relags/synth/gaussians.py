@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from relags.synth._synth_layout import OCCLUDERS, Room
-from relags.synth._synth_prims import Samples, sample_surface
+from relags.synth.layout import OCCLUDERS, Room
+from relags.synth.prims import Samples, sample_surface
 from relags.scene import SH_C0, GaussianScene
 
 FLOATER_NONE, FLOATER_FREE, FLOATER_HIDDEN = 0, 1, 2

@@ -92,7 +92,7 @@ def _crop_streams(sam, amg, image, crop_box, grid, s, timer):
     """The four streams' MaskData of one crop (encoder once, decoder per point batch)."""
     import torch
 
-    from relags.preprocess._sam_predict import decode_points, encode_image
+    from relags.preprocess.sam_predict import decode_points, encode_image
 
     x0, y0, x1, y1 = crop_box
     crop = image[y0:y1, x0:x1]

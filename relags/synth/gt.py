@@ -16,8 +16,8 @@ import numpy as np
 from PIL import Image
 
 from relags.datasets import vocab
-from relags.synth._synth_objects import NYU40, PART_LEVEL_MIN_PARTS
-from relags.synth._synth_relations import reference_axes
+from relags.synth.objects import NYU40, PART_LEVEL_MIN_PARTS
+from relags.synth.relations import reference_axes
 from relags.io import PointCloud, write_points_ply
 
 

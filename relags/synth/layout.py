@@ -4,7 +4,7 @@ World frame: z up, floor at z = 0, the room interior is [0, W] × [0, D] × [0, 
 against walls (furniture backs, doors, windows, pictures), in the middle (a table with chairs
 around it) and on other objects' support surfaces (cups on tables, books on shelf boards, pillows
 on beds). Placement only decides where things go; which relations hold is computed afterwards
-from the placed geometry (:mod:`relags.datasets._synth_relations`).
+from the placed geometry (:mod:`relags.datasets.relations`).
 """
 
 from __future__ import annotations
@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from relags.synth import _synth_objects as lib
-from relags.synth._synth_objects import Obj, Part, Subpart
-from relags.synth._synth_prims import Prim
+from relags.synth import objects as lib
+from relags.synth.objects import Obj, Part, Subpart
+from relags.synth.prims import Prim
 
 OCCLUDERS = {"bed", "sofa", "cabinet", "wardrobe", "nightstand", "bookshelf", "box", "trash can",
              "door", "window", "picture", "clock"}  # fmt: skip
