@@ -15,6 +15,7 @@ round by round in tile order, so the batch size changes no value (on the CPU, bi
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
@@ -219,6 +220,160 @@ def _bin_tiles(rect: torch.Tensor, order: torch.Tensor, ntx: int, n_tiles: int):
     return tile_list, tile_cnt, torch.cumsum(tile_cnt, 0) - tile_cnt
 
 
+@dataclass
+class _Tiles:
+    """The depth-ordered (tile, Gaussian) lists of one view and each tile's pixel grid [n_tiles, 256]."""
+
+    ntx: int
+    nty: int
+    tile_list: torch.Tensor
+    tile_cnt: torch.Tensor
+    tile_off: torch.Tensor
+    pu: torch.Tensor
+    pv: torch.Tensor
+    in_img: torch.Tensor
+
+
+@dataclass
+class _State:
+    """What the rounds accumulate: per pixel [n_tiles, 256, ...] and per Gaussian (n + 1, slot n = padding)."""
+
+    T: torch.Tensor
+    done: torch.Tensor
+    col: torch.Tensor
+    bestw: torch.Tensor
+    best: torch.Tensor
+    mw_acc: torch.Tensor
+    labels: torch.Tensor | None = None
+    codes: torch.Tensor | None = None
+    trace_acc: torch.Tensor | None = None
+    count_acc: torch.Tensor | None = None
+
+
+def _tiles(rect: torch.Tensor, order: torch.Tensor, H: int, W: int, dev: torch.device) -> _Tiles:
+    TS = _cpu.TILE
+    ntx, nty = (W + TS - 1) // TS, (H + TS - 1) // TS
+    n_tiles = ntx * nty
+    tile_list, tile_cnt, tile_off = _bin_tiles(rect, order, ntx, n_tiles)
+    ly, lx = torch.meshgrid(torch.arange(TS, device=dev), torch.arange(TS, device=dev), indexing="ij")
+    tyy, txx = torch.arange(n_tiles, device=dev) // ntx, torch.arange(n_tiles, device=dev) % ntx
+    pu = (txx[:, None] * TS + lx.reshape(1, -1))
+    pv = (tyy[:, None] * TS + ly.reshape(1, -1))
+    in_img = (pu < W) & (pv < H)
+    return _Tiles(ntx, nty, tile_list, tile_cnt, tile_off, pu, pv, in_img)
+
+
+def _state(tiles: _Tiles, n: int, trace, H: int, W: int, dev: torch.device) -> _State:
+    from relags.render.result import _check_trace
+
+    n_tiles, P = tiles.pu.shape
+    st = _State(
+        T=torch.ones((n_tiles, P), dtype=F64, device=dev),
+        done=~tiles.in_img,
+        col=torch.zeros((n_tiles, P, 3), dtype=F64, device=dev),
+        bestw=torch.zeros((n_tiles, P), dtype=F64, device=dev),
+        best=torch.full((n_tiles, P), -1, dtype=torch.int64, device=dev),
+        mw_acc=torch.zeros(n + 1, dtype=F64, device=dev),
+    )
+    if trace is not None:
+        labels_np, codes_np = _check_trace(trace, H, W)
+        st.labels = torch.as_tensor(labels_np, device=dev).long()
+        st.codes = torch.as_tensor(codes_np, device=dev).to(F64)
+        S, Dc = st.labels.shape[0], st.codes.shape[1]
+        st.trace_acc = torch.zeros((S, n + 1, Dc), dtype=F64, device=dev)
+        st.count_acc = torch.zeros(n + 1, dtype=torch.int64, device=dev)
+    return st
+
+
+def _blend(st: _State, act: torch.Tensor, alpha: torch.Tensor) -> torch.Tensor:
+    """Blend one round of α [A, C, P] into tiles ``act``: the weights [A, C, P]; T and done updated."""
+    alpha = alpha * (~st.done[act])[:, None, :]
+    incl = torch.cumprod(1.0 - alpha, 1) * st.T[act][:, None, :]
+    blended = (alpha > 0) & (incl >= _cpu.T_MIN)
+    stopped = ((alpha > 0) & ~blended).any(1)
+    excl = torch.cat([st.T[act][:, None, :], incl[:, :-1]], 1)
+    w = torch.where(blended, alpha * excl, torch.zeros_like(alpha))
+    st.T[act] = st.T[act] * torch.where(blended, 1.0 - alpha, torch.ones_like(alpha)).prod(1)
+    st.done[act] |= stopped
+    return w
+
+
+def _accumulate(st: _State, tiles: _Tiles, act, g, w, n: int, colors, dominant: bool, max_weight: bool, H: int, W: int):
+    """Add one round's weights w [A, C, P] of splats g [A, C] to the colour, dominant, max-weight and trace sums."""
+    gi = torch.where(g >= 0, g, torch.full_like(g, n))  # padding -> slot n
+    if colors is not None:
+        st.col[act] += torch.bmm(w.transpose(1, 2), colors[g.clamp_min(0)])  # [A, P, 3]; padding has w = 0
+    if dominant:
+        m, idx = w.max(1)  # first maximal index along the depth order
+        upd = m > st.bestw[act]
+        st.bestw[act] = torch.where(upd, m, st.bestw[act])
+        st.best[act] = torch.where(upd, torch.gather(g, 1, idx), st.best[act])
+    if max_weight:
+        st.mw_acc.scatter_reduce_(0, gi.reshape(-1), w.amax(2).reshape(-1), reduce="amax")
+    if st.trace_acc is not None:
+        Dc = st.codes.shape[1]
+        st.count_acc.index_add_(0, gi.reshape(-1), (w > 0).sum(2).reshape(-1))
+        pix_lab = st.labels[:, tiles.pv[act].clamp_max(H - 1), tiles.pu[act].clamp_max(W - 1)]  # [S, A, P]
+        for s in range(st.labels.shape[0]):
+            lab = pix_lab[s]
+            cv = torch.where((lab >= 0)[..., None], st.codes[lab.clamp_min(0)],
+                             torch.zeros((), dtype=F64, device=w.device))  # fmt: skip
+            st.trace_acc[s].index_add_(0, gi.reshape(-1), torch.bmm(w, cv).reshape(-1, Dc))
+
+
+def _rounds(scene, st: _State, tiles: _Tiles, geometry, colors, dominant, max_weight, near, chunk, batch_elements, H, W):
+    """Every round of ``chunk`` depth-ordered splats per tile, the active tiles in batches."""
+    rect, mean2d, params, opac = geometry
+    TS, dev = _cpu.TILE, tiles.pu.device
+    tile_cnt, tile_list, tile_off = tiles.tile_cnt, tiles.tile_list, tiles.tile_off
+    Dc = 0 if st.codes is None else st.codes.shape[1]
+    arange_c = torch.arange(chunk, device=dev)
+    max_len = int(tile_cnt.max()) if tile_cnt.numel() and tile_list.numel() else 0
+    batch = max(1, batch_elements // (TS * TS * max(chunk, Dc)))  # tiles per batch
+    for r0 in range(0, max_len, chunk):
+        active = torch.nonzero((tile_cnt > r0) & ~st.done.all(1)).squeeze(1)
+        if active.numel() == 0:
+            break
+        for act in active.split(batch):  # each tile's state is its own: batching changes no value
+            pos = r0 + arange_c[None, :]  # [A, C]
+            g = torch.where(pos < tile_cnt[act, None],
+                            tile_list[(tile_off[act, None] + pos).clamp_max(tile_list.numel() - 1)],
+                            torch.full_like(pos, -1))  # fmt: skip
+            px = (tiles.pu[act] + 0.5).to(F64)[:, None, :]
+            py = (tiles.pv[act] + 0.5).to(F64)[:, None, :]
+            alpha = _alpha_round(scene.kind, g, px, py, rect, mean2d, params, opac, near)  # [A, C, P]
+            w = _blend(st, act, alpha)
+            _accumulate(st, tiles, act, g, w, scene.n, colors, dominant, max_weight, H, W)
+
+
+def _result(st: _State, tiles: _Tiles, depth, n, H, W, color, dominant, max_weight, background, dev):
+    """The :class:`RasterResult` of the accumulated state (images [H, W, ...] from the tiles)."""
+    from relags.render.result import RasterResult
+
+    TS, nty, ntx = _cpu.TILE, tiles.nty, tiles.ntx
+
+    def to_image(a):  # [n_tiles, 256, ...] -> [H, W, ...]
+        a = a.reshape(nty, ntx, TS, TS, *a.shape[2:]).transpose(1, 2).reshape(nty * TS, ntx * TS, *a.shape[2:])
+        return a[:H, :W]
+
+    Timg = to_image(st.T)
+    out_color = None
+    if color:
+        bg = torch.as_tensor(np.asarray(background, np.float64), device=dev)
+        out_color = (to_image(st.col) + Timg[..., None] * bg).float().cpu().numpy()
+    traced = st.trace_acc is not None
+    return RasterResult(
+        alpha=(1.0 - Timg).float().cpu().numpy(),
+        depth=depth.float().cpu().numpy(),
+        color=out_color,
+        dominant_id=to_image(st.best).int().cpu().numpy() if dominant else None,
+        dominant_weight=to_image(st.bestw).float().cpu().numpy() if dominant else None,
+        max_weight=st.mw_acc[:n].float().cpu().numpy() if max_weight else None,
+        trace=st.trace_acc[:, :n].float().cpu().numpy() if traced else None,
+        trace_count=st.count_acc[:n].int().cpu().numpy() if traced else None,
+    )
+
+
 def rasterize_torch(scene, camera, *, color=True, dominant=False, max_weight=False, trace=None,
                     background: Sequence[float] = (0.0, 0.0, 0.0), device="cuda", near=0.2, chunk=None,
                     batch_elements=None):  # fmt: skip
@@ -228,8 +383,6 @@ def rasterize_torch(scene, camera, *, color=True, dominant=False, max_weight=Fal
     the [tiles, chunk, 256] tensors of one batch of tiles (default :data:`BATCH_ELEMENTS`). Neither
     changes the result.
     """
-    from relags.render.result import RasterResult, _check_trace
-
     dev = _device(device)
     chunk = chunk or (64 if dev.type == "cuda" else 16)
     batch_elements = batch_elements or BATCH_ELEMENTS[dev.type]
@@ -237,92 +390,10 @@ def rasterize_torch(scene, camera, *, color=True, dominant=False, max_weight=Fal
     depth, rect, mean2d, params = project_torch(scene, camera, near, dev)
     valid = torch.nonzero(rect[:, 0] <= rect[:, 1]).squeeze(1)
     order = valid[torch.sort(depth[valid].float(), stable=True).indices]  # float32 depth, ties by index
-    TS = _cpu.TILE
-    ntx, nty = (W + TS - 1) // TS, (H + TS - 1) // TS
-    n_tiles = ntx * nty
-    tile_list, tile_cnt, tile_off = _bin_tiles(rect, order, ntx, n_tiles)
-
+    tiles = _tiles(rect, order, H, W, dev)
     opac = torch.as_tensor(np.asarray(scene.opacities), device=dev).to(F64)
     colors = sh_colors_torch(scene, camera, dev) if color else None
-    Dc = 0
-    if trace is not None:
-        labels_np, codes_np = _check_trace(trace, H, W)
-        labels = torch.as_tensor(labels_np, device=dev).long()
-        codes = torch.as_tensor(codes_np, device=dev).to(F64)
-        S, Dc = labels.shape[0], codes.shape[1]
-        trace_acc = torch.zeros((S, n + 1, Dc), dtype=F64, device=dev)
-        count_acc = torch.zeros(n + 1, dtype=torch.int64, device=dev)
-    mw_acc = torch.zeros(n + 1, dtype=F64, device=dev)
-
-    # pixel grid per tile: [n_tiles, 256]
-    ly, lx = torch.meshgrid(torch.arange(TS, device=dev), torch.arange(TS, device=dev), indexing="ij")
-    tyy, txx = torch.arange(n_tiles, device=dev) // ntx, torch.arange(n_tiles, device=dev) % ntx
-    pu = (txx[:, None] * TS + lx.reshape(1, -1))
-    pv = (tyy[:, None] * TS + ly.reshape(1, -1))
-    in_img = (pu < W) & (pv < H)
-    T = torch.ones((n_tiles, TS * TS), dtype=F64, device=dev)
-    done = ~in_img
-    col = torch.zeros((n_tiles, TS * TS, 3), dtype=F64, device=dev)
-    bestw = torch.zeros((n_tiles, TS * TS), dtype=F64, device=dev)
-    best = torch.full((n_tiles, TS * TS), -1, dtype=torch.int64, device=dev)
-    arange_c = torch.arange(chunk, device=dev)
-    max_len = int(tile_cnt.max()) if n_tiles and tile_list.numel() else 0
-    batch = max(1, batch_elements // (TS * TS * max(chunk, Dc)))  # tiles per batch
-    for r0 in range(0, max_len, chunk):
-        active = torch.nonzero((tile_cnt > r0) & ~done.all(1)).squeeze(1)
-        if active.numel() == 0:
-            break
-        for act in active.split(batch):  # each tile's state is its own: batching changes no value
-            pos = r0 + arange_c[None, :]  # [A, C]
-            g = torch.where(pos < tile_cnt[act, None],
-                            tile_list[(tile_off[act, None] + pos).clamp_max(tile_list.numel() - 1)],
-                            torch.full_like(pos, -1))  # fmt: skip
-            px = (pu[act] + 0.5).to(F64)[:, None, :]
-            py = (pv[act] + 0.5).to(F64)[:, None, :]
-            alpha = _alpha_round(scene.kind, g, px, py, rect, mean2d, params, opac, near)  # [A, C, P]
-            alpha = alpha * (~done[act])[:, None, :]
-            incl = torch.cumprod(1.0 - alpha, 1) * T[act][:, None, :]
-            blended = (alpha > 0) & (incl >= _cpu.T_MIN)
-            stopped = ((alpha > 0) & ~blended).any(1)
-            excl = torch.cat([T[act][:, None, :], incl[:, :-1]], 1)
-            w = torch.where(blended, alpha * excl, torch.zeros_like(alpha))
-            T[act] = T[act] * torch.where(blended, 1.0 - alpha, torch.ones_like(alpha)).prod(1)
-            done[act] |= stopped
-            gi = torch.where(g >= 0, g, torch.full_like(g, n))  # padding -> slot n
-            if color:
-                col[act] += torch.bmm(w.transpose(1, 2), colors[g.clamp_min(0)])  # [A, P, 3]; padding has w = 0
-            if dominant:
-                m, idx = w.max(1)  # first maximal index along the depth order
-                upd = m > bestw[act]
-                bestw[act] = torch.where(upd, m, bestw[act])
-                best[act] = torch.where(upd, torch.gather(g, 1, idx), best[act])
-            if max_weight:
-                mw_acc.scatter_reduce_(0, gi.reshape(-1), w.amax(2).reshape(-1), reduce="amax")
-            if trace is not None:
-                count_acc.index_add_(0, gi.reshape(-1), (w > 0).sum(2).reshape(-1))
-                pix_lab = labels[:, pv[act].clamp_max(H - 1), pu[act].clamp_max(W - 1)]  # [S, A, P]
-                for s in range(S):
-                    lab = pix_lab[s]
-                    cv = torch.where((lab >= 0)[..., None], codes[lab.clamp_min(0)],
-                                     torch.zeros((), dtype=F64, device=dev))  # fmt: skip
-                    trace_acc[s].index_add_(0, gi.reshape(-1), torch.bmm(w, cv).reshape(-1, Dc))
-
-    def to_image(a):  # [n_tiles, 256, ...] -> [H, W, ...]
-        a = a.reshape(nty, ntx, TS, TS, *a.shape[2:]).transpose(1, 2).reshape(nty * TS, ntx * TS, *a.shape[2:])
-        return a[:H, :W]
-
-    Timg = to_image(T)
-    out_color = None
-    if color:
-        bg = torch.as_tensor(np.asarray(background, np.float64), device=dev)
-        out_color = (to_image(col) + Timg[..., None] * bg).float().cpu().numpy()
-    return RasterResult(
-        alpha=(1.0 - Timg).float().cpu().numpy(),
-        depth=depth.float().cpu().numpy(),
-        color=out_color,
-        dominant_id=to_image(best).int().cpu().numpy() if dominant else None,
-        dominant_weight=to_image(bestw).float().cpu().numpy() if dominant else None,
-        max_weight=mw_acc[:n].float().cpu().numpy() if max_weight else None,
-        trace=trace_acc[:, :n].float().cpu().numpy() if trace is not None else None,
-        trace_count=count_acc[:n].int().cpu().numpy() if trace is not None else None,
-    )
+    st = _state(tiles, n, trace, H, W, dev)
+    geometry = (rect, mean2d, params, opac)
+    _rounds(scene, st, tiles, geometry, colors, dominant, max_weight, near, chunk, batch_elements, H, W)
+    return _result(st, tiles, depth, n, H, W, color, dominant, max_weight, background, dev)
