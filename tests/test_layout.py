@@ -20,9 +20,7 @@ KERNEL_DECORATORS = {"njit", "jit", "vectorize", "guvectorize", "stencil", "cfun
 LONG_MODULES: dict[str, str] = {}
 """Modules over 400 lines that issue 20 has not split yet, with the reason."""
 
-LONG_FUNCTIONS = {
-    "relags/render/_torch.py::rasterize_torch": "the torch reference rasteriser, one pass written out; not split yet",
-}
+LONG_FUNCTIONS: dict[str, str] = {}
 """Functions over 60 lines that issue 20 has not split yet, with the reason."""
 
 
