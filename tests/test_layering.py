@@ -177,17 +177,13 @@ SCANNED = ("relags", "flows", "benchmarks", "tests")
 OWNED = ("relags", "flows")
 
 PRIVATE_USES = {
-    "tests/render/test_rasterize.py": {"relags.render._cpu"},
-    "tests/render/test_torch.py": {"relags.render._torch.rasterize_torch"},
-    "tests/render/test_torch_memory.py": {"relags.render._torch"},
     "tests/test_encoder_fit.py": {"relags._encoder_fit.resolve_auto", "relags._query_search.lerf_relevancy"},
     "tests/test_query.py": {"relags._query_search.largest_drop_cut"},
 }
 """Underscored names still used from outside their package, each a test of that module's own
-internals: the numba kernels and the torch reference rasteriser (tests/render compare them with the
-slow reference), and two relags-level helpers of modules another branch is reworking (relags/query.py,
-relags/graph/); renaming those is left to that work. The test fails on any new use and when one
-of these is gone (drop it)."""
+internals: two relags-level helper modules that another branch is reworking together with their
+callers (relags/query.py, relags/graph/), so renaming them is left to that work. The test fails
+on any new use and when one of these is gone (drop it)."""
 
 
 def _is_private(part: str) -> bool:
@@ -263,10 +259,11 @@ def test_no_module_uses_an_underscored_name_of_another_package():
 def test_the_private_name_check_sees_imports_modules_and_attributes():
     src = (
         "from relags.hierarchy.build import knn_inputs, _secret\nfrom relags.hierarchy import merge_kernels, _x\n"
-        "import relags.render._cpu\nfrom relags import manifest as M\nM._input_hash\nfrom numpy import _core\n"
-        "from relags.render.result import RasterResult\n"
+        "import relags.render._cpu\nfrom relags import manifest as M\nM._input_hash\n"
+        "from numpy import _core\nfrom relags.render.result import RasterResult\n"
     )
     got = private_uses(ROOT / "benchmarks" / "x.py", src)
-    assert got == {"relags.hierarchy.build._secret", "relags.hierarchy._x", "relags.render._cpu", "relags.manifest._input_hash"}
+    want = {"relags.hierarchy.build._secret", "relags.hierarchy._x", "relags.render._cpu", "relags.manifest._input_hash"}
+    assert got == want
     assert private_uses(ROOT / "relags" / "hierarchy" / "merge.py", "from relags.hierarchy.build import _secret\n") == set()
     assert private_uses(ROOT / "relags" / "eval" / "x.py", "from relags._encoder_fit import resolve_auto\n") == set()

@@ -1,6 +1,6 @@
 """One room per job (issue 20): modules of at most 400 lines, functions of at most 60, counted with ast.
 
-The numba kernels are exempt: ``relags/render/_cpu.py`` as a module (its kernels' signatures are
+The numba kernels are exempt: ``relags/render/cpu_kernels.py`` as a module (its kernels' signatures are
 numba's price) and every function compiled by numba (``@njit``, ``@numba.jit``, ...). The few files
 and functions still over the limits are listed below, each with its reason; the test fails when
 one of them is back within the limits (drop it from the list) and on any new one.
@@ -14,7 +14,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("relags", "flows")
 MAX_MODULE, MAX_FUNCTION = 400, 60
-KERNEL_MODULES = {"relags/render/_cpu.py"}
+KERNEL_MODULES = {"relags/render/cpu_kernels.py"}
 KERNEL_DECORATORS = {"njit", "jit", "vectorize", "guvectorize", "stencil", "cfunc"}
 
 LONG_MODULES: dict[str, str] = {}

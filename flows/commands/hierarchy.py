@@ -53,5 +53,6 @@ def register(app: typer.Typer) -> None:
             if plys:  # the kept Gaussians coloured by cluster, the palette of relags viewer-export
                 export_levels_ply(so.scene.subset(keep), so.labels[:, keep], out)
         sizes = "/".join(str(s.size) for s in so.sizes)
-        secs = ", ".join(f"{r.stage} {r.seconds:.1f} s" if r.action == "ran" else f"{r.stage} {r.action}" for r in res.records[1:])
+        done = [f"{r.stage} {r.seconds:.1f} s" if r.action == "ran" else f"{r.stage} {r.action}" for r in res.records[1:]]
+        secs = ", ".join(done)
         typer.echo(f"kept {keep.size}/{so.labels.shape[1]} Gaussians; clusters per level {sizes}; {secs} -> {out}")

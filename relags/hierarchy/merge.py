@@ -129,7 +129,8 @@ def merge_level(
     sizes = np.bincount(prim, minlength=n_prim).astype(np.int64)
     graph = primitive_graph(gauss_nbr, prim, n_prim)
     adj = primitive_adjacency(graph, prim, sizes, cache, level)
-    region, m = merge_kernels.region_grow(graph.indptr, graph.nbr, graph.hop, adj, sizes.astype(np.float64), float(thres))
+    sizes_f = sizes.astype(np.float64)
+    region, m = merge_kernels.region_grow(graph.indptr, graph.nbr, graph.hop, adj, sizes_f, float(thres))
     if last:
         region, m = merge_kernels.merge_small(
             region.copy(), m, graph.indptr, graph.nbr, graph.hop, adj, sizes, small_max_primitives, small_min_gaussians

@@ -24,7 +24,8 @@ The numba set-up (:func:`setup_3dgs`, :func:`setup_2dgs`) does projection, culli
 and the SH colour (only when colour is asked) in one parallel pass, in float64, writing into
 buffers that the caller reuses from view to view.
 
-Blending (``_cpu.raster_tiles``, ``_torch``, the reference): α = min(0.99, o·exp(−½ dᵀΣ'⁻¹d)) for
+Blending (``cpu_kernels.raster_tiles``, ``torch_raster``, the reference):
+α = min(0.99, o·exp(−½ dᵀΣ'⁻¹d)) for
 3DGS; for 2DGS ρ = min(u² + v², 2‖d‖²) with (u, v) the ray–splat intersection in the surfel's
 tangent frame (units of its scales) and d the offset from m, α = min(0.99, o·exp(−½ρ)), skipped
 where the depth of the point used is < near: the intersection's depth, or — where the 2‖d‖²

@@ -16,7 +16,7 @@ from typing import Sequence
 import numba
 import numpy as np
 
-from relags.render import _cpu
+from relags.render import cpu_kernels
 from relags.render._project import REC_2DGS, REC_3DGS, setup_2dgs, setup_3dgs
 from relags.render.sh import sh_colors_kernel
 from relags.render.result import RasterResult, _check_trace
@@ -62,8 +62,8 @@ class _Workspace:
     def __init__(self, n: int, kind: str, color: bool):
         if n >= 1 << 32:
             raise ValueError(f"at most 2**32 - 1 Gaussians can be rasterised, got {n}")
-        self.kind = _cpu.KIND_3DGS if kind == "3dgs" else _cpu.KIND_2DGS
-        self.col0 = REC_3DGS if self.kind == _cpu.KIND_3DGS else REC_2DGS
+        self.kind = cpu_kernels.KIND_3DGS if kind == "3dgs" else cpu_kernels.KIND_2DGS
+        self.col0 = REC_3DGS if self.kind == cpu_kernels.KIND_3DGS else REC_2DGS
         self.color = color
         self.depth = np.empty(n, np.float32)
         self.rect = np.empty((n, 4), np.int32)
@@ -81,7 +81,7 @@ class _Workspace:
 
     def setup(self, scene: GaussianScene, camera: Camera, near: float) -> None:
         """Project every Gaussian into ``camera`` (depth, rect, records; SH colour if asked)."""
-        fn = setup_3dgs if self.kind == _cpu.KIND_3DGS else setup_2dgs
+        fn = setup_3dgs if self.kind == cpu_kernels.KIND_3DGS else setup_2dgs
         viewmat = np.ascontiguousarray(camera.viewmat, dtype=np.float64)
         K = np.ascontiguousarray(camera.K, dtype=np.float64)
         campos = np.ascontiguousarray(camera.center, dtype=np.float64)
@@ -93,13 +93,13 @@ class _Workspace:
     def bin(self, ntx: int, nty: int) -> tuple[np.ndarray, np.ndarray]:
         """tile_off (T + 1,) and the tile lists (P,) uint64 keys, each in depth order, of the current view."""
         keys = self.pairs("sortkey", (self.depth.shape[0],), np.uint64)
-        G = _cpu.make_keys(self.rect, self.depth.view(np.uint32), keys)
+        G = cpu_kernels.make_keys(self.rect, self.depth.view(np.uint32), keys)
         keys.sort()
         n_blocks = max(1, min(4 * numba.get_num_threads(), G))
         tiles = self.pairs("tiles", (G,), np.int64)
-        tile_off, cursor = _cpu.count_tiles(keys, G, self.rect, ntx, nty, n_blocks, tiles)
+        tile_off, cursor = cpu_kernels.count_tiles(keys, G, self.rect, ntx, nty, n_blocks, tiles)
         tile_key = self.pairs("key", (int(tile_off[-1]),), np.uint64)
-        _cpu.fill_tiles(keys, G, tiles, ntx, cursor, tile_key)
+        cpu_kernels.fill_tiles(keys, G, tiles, ntx, cursor, tile_key)
         return tile_off, tile_key
 
 
@@ -129,7 +129,7 @@ def project(scene: GaussianScene, camera: Camera, near: float = 0.2) -> Projecte
 def depth_order(depth: np.ndarray, rect: np.ndarray) -> np.ndarray:
     """(G,) int64 indices of the un-culled Gaussians by float32 view depth, ties by index.
 
-    The order of the keys of ``_cpu.depth_key`` (what the tile lists are sorted by), here with a
+    The order of the keys of ``cpu_kernels.depth_key`` (what the tile lists are sorted by), here with a
     stable sort of the depths (equal depths keep index order; −0.0 ties with +0.0).
     """
     valid = np.flatnonzero(rect[:, 0] <= rect[:, 1])
@@ -176,7 +176,7 @@ def rasterize(
     """
     _check_near(near)
     if device != "cpu":
-        from relags.render._torch import rasterize_torch
+        from relags.render.torch_raster import rasterize_torch
 
         return rasterize_torch(scene, camera, color=color, dominant=dominant, max_weight=max_weight,
                                trace=trace, background=background, device=device, near=near)  # fmt: skip
@@ -206,7 +206,7 @@ def _rasterize_cpu(scene, camera, color, dominant, max_weight, trace, background
     S, Dc = labels.shape[0], codes.shape[1]
     ws = ws or _workspace(n, scene.kind, color)
     ws.setup(scene, camera, near)
-    ntx, nty = (W + _cpu.TILE - 1) // _cpu.TILE, (H + _cpu.TILE - 1) // _cpu.TILE
+    ntx, nty = (W + cpu_kernels.TILE - 1) // cpu_kernels.TILE, (H + cpu_kernels.TILE - 1) // cpu_kernels.TILE
     tile_off, tile_key = ws.bin(ntx, nty)
     n_pairs = int(tile_off[-1])
     n_parts = numba.get_num_threads()
@@ -224,24 +224,24 @@ def _rasterize_cpu(scene, camera, color, dominant, max_weight, trace, background
         k0, k1 = int(tile_off[t0]), int(tile_off[t1])
         # dynamic scheduling in chunks of tiles: tiles differ widely in work (sky vs. dense ground)
         with numba.parallel_chunksize(max(1, (t1 - t0) // (16 * n_parts))):
-            _cpu.raster_tiles(
+            cpu_kernels.raster_tiles(
                 t0, t1, tile_off, tile_key, ntx, W, H, ws.kind, float(near),
                 ws.rec, ws.rect, ws.col0,
                 color, dominant, max_weight, do_trace, labels, codes,
                 out_color, out_T, out_dom, out_domw, pair_max, pair_count, pair_trace,
             )  # fmt: skip
         if do_trace:
-            _cpu.reduce_trace_chunk(tile_key, pair_count, k0, k1, pair_trace, trace_out, n_parts)
+            cpu_kernels.reduce_trace_chunk(tile_key, pair_count, k0, k1, pair_trace, trace_out, n_parts)
     if color:
         out_color += out_T[..., None] * np.asarray(background, np.float32)[None, None, :]
     mw = None
     if max_weight:
         mw = np.zeros(n, np.float32) if mw_out is None else mw_out
-        _cpu.reduce_max(tile_key, pair_max, n_pairs, mw, n_parts)
+        cpu_kernels.reduce_max(tile_key, pair_max, n_pairs, mw, n_parts)
     count = None
     if do_trace:
         count = np.zeros(n, np.int32)
-        _cpu.reduce_count(tile_key, pair_count, n_pairs, count, n_parts)
+        cpu_kernels.reduce_count(tile_key, pair_count, n_pairs, count, n_parts)
     return RasterResult(
         alpha=1.0 - out_T,
         depth=ws.depth.copy(),

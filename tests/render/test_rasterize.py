@@ -168,21 +168,21 @@ def test_bad_trace_inputs_are_rejected_with_their_shape():
 
 
 def test_binning_in_parallel_blocks_equals_one_serial_pass():
-    from relags.render import _cpu, project
+    from relags.render import cpu_kernels, project
 
     scene = random_scene(300, "3dgs", 0, seed=14, scale=(0.05, 0.5))
     pr = project(scene, camera(70, 50, 45.0))
 
     keys = np.empty(scene.n, np.uint64)
-    G = _cpu.make_keys(pr.rect, pr.depth.view(np.uint32), keys)
+    G = cpu_kernels.make_keys(pr.rect, pr.depth.view(np.uint32), keys)
     keys.sort()
     assert G == pr.order.size and np.array_equal(keys[:G] & np.uint64(0xFFFFFFFF), pr.order)
 
     def binned(blocks):
         tiles = np.empty(G, np.int64)
-        tile_off, cursor = _cpu.count_tiles(keys, G, pr.rect, 5, 4, blocks, tiles)
+        tile_off, cursor = cpu_kernels.count_tiles(keys, G, pr.rect, 5, 4, blocks, tiles)
         tile_key = np.empty(int(tile_off[-1]), np.uint64)
-        _cpu.fill_tiles(keys, G, tiles, 5, cursor, tile_key)
+        cpu_kernels.fill_tiles(keys, G, tiles, 5, cursor, tile_key)
         return tile_off, (tile_key & np.uint64(0xFFFFFFFF)).astype(np.int64)
 
     tile_off, ids = binned(1)
@@ -202,11 +202,11 @@ def test_binning_in_parallel_blocks_equals_one_serial_pass():
 
 
 def test_depth_keys_order_like_float32_depth_then_index():
-    from relags.render import _cpu
+    from relags.render import cpu_kernels
 
     depth = np.array([3.0, 1.0, -2.0, 1.0, -0.0, 0.0, -1e-30, np.inf, 2.0, -np.inf], np.float32)
     bits = depth.view(np.uint32)
-    keys = np.array([_cpu.depth_key(bits[i], i) for i in range(depth.size)], np.uint64)
+    keys = np.array([cpu_kernels.depth_key(bits[i], i) for i in range(depth.size)], np.uint64)
     expected = sorted(range(depth.size), key=lambda i: (float(depth[i]), i))  # −0.0 == 0.0: index decides
     assert np.argsort(keys).tolist() == expected
     assert [int(k) & 0xFFFFFFFF for k in keys] == list(range(depth.size))
@@ -296,17 +296,17 @@ def test_a_zero_near_plane_culls_centres_at_depth_zero():
 def test_the_specialised_blending_kernels_equal_the_generic_one_bit_for_bit(kind, monkeypatch):
     # the hot flag combinations run kernels compiled for them alone; emptying SPECIALISED sends
     # every call through the generic kernel, which tests the flags at run time
-    from relags.render import _cpu
+    from relags.render import cpu_kernels
 
     cam = camera(width=53, height=37, f=40.0)
     scene = random_scene(60, kind, 3, seed=11, scale=(0.1, 0.6))
     labels, codes = _labels_codes(37, 53, s=2, c=6, dc=4, seed=12)
-    assert _cpu.SPECIALISED
-    for do_color, do_dom, do_max, do_trace in sorted(_cpu.SPECIALISED):
+    assert cpu_kernels.SPECIALISED
+    for do_color, do_dom, do_max, do_trace in sorted(cpu_kernels.SPECIALISED):
         kw = dict(color=do_color, dominant=do_dom, max_weight=do_max, trace=(labels, codes) if do_trace else None)
         fast = rasterize(scene, cam, **kw)
         with monkeypatch.context() as m:
-            m.setattr(_cpu, "SPECIALISED", frozenset())
+            m.setattr(cpu_kernels, "SPECIALISED", frozenset())
             slow = rasterize(scene, cam, **kw)
         for name in ("alpha", "color", "dominant_id", "dominant_weight", "max_weight", "trace", "trace_count"):
             a, b = getattr(fast, name), getattr(slow, name)

@@ -73,7 +73,7 @@ def test_an_unknown_device_is_refused():
 @pytest.mark.parametrize("kind", ["3dgs", "2dgs"])
 @pytest.mark.parametrize("batch_elements", [None, 2**16])  # the CUDA default, and many small tile batches
 def test_cuda_path_matches_numba(kind, batch_elements):
-    from relags.render._torch import rasterize_torch
+    from relags.render.torch_raster import rasterize_torch
 
     scene = random_scene(3000, kind, 3, seed=12, spread=2.0, scale=(0.02, 0.3))
     cam = camera(331, 247, 260.0, eye=(0.3, -0.2, -5.0))

@@ -10,7 +10,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _render_scenes import camera, random_scene  # noqa: E402
 
-from relags.render import _torch  # noqa: E402
+from relags.render import torch_raster  # noqa: E402
 
 FIELDS = ("alpha", "depth", "color", "dominant_id", "dominant_weight", "max_weight", "trace", "trace_count")
 
@@ -36,25 +36,25 @@ def test_one_tile_per_batch_gives_the_same_bits_as_one_batch_of_all_tiles(kind):
     cam = camera(101, 77, 80.0)  # 7 × 5 tiles, ragged right and bottom edges
     kw = dict(color=True, dominant=True, max_weight=True, trace=_labels_codes(77, 101), background=(0.1, 0.2, 0.3),
               device="torch-cpu", chunk=8)  # fmt: skip
-    one = _torch.rasterize_torch(scene, cam, batch_elements=1 << 40, **kw)
+    one = torch_raster.rasterize_torch(scene, cam, batch_elements=1 << 40, **kw)
     assert (one.alpha > 0.999).sum() > 500 and (one.alpha == 0).any()  # early stops, and pixels no splat reaches
     for budget in (1, 8 * 256 * 3):  # 1 tile a batch (the floor), 3 tiles a batch (a ragged last batch)
-        _assert_identical(one, _torch.rasterize_torch(scene, cam, batch_elements=budget, **kw))
+        _assert_identical(one, torch_raster.rasterize_torch(scene, cam, batch_elements=budget, **kw))
 
 
 def test_a_trace_of_wide_codes_over_two_tile_batches_gives_the_same_bits():
     scene = random_scene(120, "3dgs", 0, seed=6, spread=1.0)
     cam = camera(48, 40, 40.0)
     kw = dict(color=False, max_weight=True, trace=_labels_codes(40, 48, dc=40, seed=1), device="torch-cpu", chunk=4)
-    one = _torch.rasterize_torch(scene, cam, batch_elements=1 << 40, **kw)
-    _assert_identical(one, _torch.rasterize_torch(scene, cam, batch_elements=40 * 256 * 2, **kw))
+    one = torch_raster.rasterize_torch(scene, cam, batch_elements=1 << 40, **kw)
+    _assert_identical(one, torch_raster.rasterize_torch(scene, cam, batch_elements=40 * 256 * 2, **kw))
 
 
 def test_sh_colours_in_blocks_equal_the_whole_scene_at_once(monkeypatch):
     scene = random_scene(1000, "3dgs", 3, seed=7)
     cam, dev = camera(), torch.device("cpu")
-    whole = _torch.sh_colors_torch(scene, cam, dev)
-    monkeypatch.setattr(_torch, "SH_BLOCK", 37)  # 28 blocks, the last one short
-    blocks = _torch.sh_colors_torch(scene, cam, dev)
+    whole = torch_raster.sh_colors_torch(scene, cam, dev)
+    monkeypatch.setattr(torch_raster, "SH_BLOCK", 37)  # 28 blocks, the last one short
+    blocks = torch_raster.sh_colors_torch(scene, cam, dev)
     assert whole.dtype == torch.float64 and whole.shape == (1000, 3)
     assert torch.equal(whole, blocks)

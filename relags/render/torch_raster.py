@@ -21,7 +21,7 @@ from typing import Sequence
 import numpy as np
 import torch
 
-from relags.render import _cpu
+from relags.render import cpu_kernels
 from relags.render._project import FILTER_2D, FRUSTUM_MARGIN, LOWPASS
 from relags.render.sh import C0, C1, C2, C3
 from relags.scene import Camera, GaussianScene
@@ -191,8 +191,8 @@ def _alpha_round(kind, g, px, py, rect, mean2d, params, opac, near):
         depth = torch.where(use3d, P[..., 6:7] * us + P[..., 7:8] * vs + P[..., 8:9], P[..., 8:9].expand_as(p2))
         power = -0.5 * torch.where(use3d, rho3d, rho2d)
         valid = inside & ~(depth < near)
-    alpha = torch.clamp_max(o * torch.exp(power), _cpu.ALPHA_MAX)
-    return torch.where(valid & (alpha >= _cpu.ALPHA_MIN), alpha, torch.zeros_like(alpha))
+    alpha = torch.clamp_max(o * torch.exp(power), cpu_kernels.ALPHA_MAX)
+    return torch.where(valid & (alpha >= cpu_kernels.ALPHA_MIN), alpha, torch.zeros_like(alpha))
 
 
 def _bin_tiles(rect: torch.Tensor, order: torch.Tensor, ntx: int, n_tiles: int):
@@ -202,7 +202,7 @@ def _bin_tiles(rect: torch.Tensor, order: torch.Tensor, ntx: int, n_tiles: int):
     count and the offset of its list (n_tiles,). Integer arithmetic, in place where it can be, so
     few (P,) int64 temporaries are alive at once.
     """
-    TS, dev = _cpu.TILE, rect.device
+    TS, dev = cpu_kernels.TILE, rect.device
     r = rect[order]
     tx0, ty0 = r[:, 0] // TS, r[:, 2] // TS
     nx = r[:, 1] // TS - tx0 + 1
@@ -251,7 +251,7 @@ class _State:
 
 
 def _tiles(rect: torch.Tensor, order: torch.Tensor, H: int, W: int, dev: torch.device) -> _Tiles:
-    TS = _cpu.TILE
+    TS = cpu_kernels.TILE
     ntx, nty = (W + TS - 1) // TS, (H + TS - 1) // TS
     n_tiles = ntx * nty
     tile_list, tile_cnt, tile_off = _bin_tiles(rect, order, ntx, n_tiles)
@@ -289,7 +289,7 @@ def _blend(st: _State, act: torch.Tensor, alpha: torch.Tensor) -> torch.Tensor:
     """Blend one round of α [A, C, P] into tiles ``act``: the weights [A, C, P]; T and done updated."""
     alpha = alpha * (~st.done[act])[:, None, :]
     incl = torch.cumprod(1.0 - alpha, 1) * st.T[act][:, None, :]
-    blended = (alpha > 0) & (incl >= _cpu.T_MIN)
+    blended = (alpha > 0) & (incl >= cpu_kernels.T_MIN)
     stopped = ((alpha > 0) & ~blended).any(1)
     excl = torch.cat([st.T[act][:, None, :], incl[:, :-1]], 1)
     w = torch.where(blended, alpha * excl, torch.zeros_like(alpha))
@@ -321,10 +321,11 @@ def _accumulate(st: _State, tiles: _Tiles, act, g, w, n: int, colors, dominant: 
             st.trace_acc[s].index_add_(0, gi.reshape(-1), torch.bmm(w, cv).reshape(-1, Dc))
 
 
-def _rounds(scene, st: _State, tiles: _Tiles, geometry, colors, dominant, max_weight, near, chunk, batch_elements, H, W):
+def _rounds(scene, st: _State, tiles: _Tiles, geometry, colors, dominant, max_weight, near, chunk, batch_elements,
+            H, W):  # fmt: skip
     """Every round of ``chunk`` depth-ordered splats per tile, the active tiles in batches."""
     rect, mean2d, params, opac = geometry
-    TS, dev = _cpu.TILE, tiles.pu.device
+    TS, dev = cpu_kernels.TILE, tiles.pu.device
     tile_cnt, tile_list, tile_off = tiles.tile_cnt, tiles.tile_list, tiles.tile_off
     Dc = 0 if st.codes is None else st.codes.shape[1]
     arange_c = torch.arange(chunk, device=dev)
@@ -350,7 +351,7 @@ def _result(st: _State, tiles: _Tiles, depth, n, H, W, color, dominant, max_weig
     """The :class:`RasterResult` of the accumulated state (images [H, W, ...] from the tiles)."""
     from relags.render.result import RasterResult
 
-    TS, nty, ntx = _cpu.TILE, tiles.nty, tiles.ntx
+    TS, nty, ntx = cpu_kernels.TILE, tiles.nty, tiles.ntx
 
     def to_image(a):  # [n_tiles, 256, ...] -> [H, W, ...]
         a = a.reshape(nty, ntx, TS, TS, *a.shape[2:]).transpose(1, 2).reshape(nty * TS, ntx * TS, *a.shape[2:])
