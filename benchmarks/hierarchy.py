@@ -147,6 +147,8 @@ def _load_old(snapshot: Path) -> dict:
     mods = {}
     for name, fname in (("labels", "mask_labels.py"), ("reweight", "reweight.py"), ("knn", "knn.py"),
                         ("superpoints", "superpoints.py")):
+        if name == "labels" and not (snapshot / fname).exists():
+            fname = "_labels.py"  # its name before issue 20
         spec = importlib.util.spec_from_file_location(f"_old_hierarchy_{name}", snapshot / fname)
         m = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(m)
