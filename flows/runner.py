@@ -204,8 +204,8 @@ def _warm(encoders: list[str]) -> None:
 def _warm_prefect() -> None:
     """Import Prefect's task engine and open its API client once: the first chain task on a
     worker otherwise pays both (about 1.5 s on 2 cores) before its first stage starts."""
-    import flows.tasks  # noqa: F401  (prefect, the task engine and the chain task)
-    import prefect.task_engine  # noqa: F401
+    import prefect.task_engine  # noqa: F401  (flows.tasks itself, which imports this module, loads fast after it)
+    import prefect.tasks  # noqa: F401
     from prefect.client.orchestration import get_client
 
     try:

@@ -191,7 +191,7 @@ def make_context(
 ) -> StageContext:
     """A fresh :class:`StageContext` for one scene (``stages``: the stages this run plans;
     ``donors``: folders of the same scene under other configs whose matching stages are reused)."""
-    from relags._encoder_fit import resolve_auto
+    from relags.encoder_fit import resolve_auto
 
     cfg = resolve_auto(cfg, inputs.language)  # encoder 'auto' -> the features' own, before any key is computed
     ctx = StageContext(inputs, cfg, None if out is None else Path(out), dataset or inputs.ref.dataset, variant)

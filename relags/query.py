@@ -2,7 +2,7 @@
 
 - :func:`tree_search`: multi-hierarchy query. Top ``top_roots`` (10) clusters of the top level L,
   roots of <= ``min_root_size`` (50 at the paper's scale of ~1M Gaussians; scaled by the
-  scene's kept Gaussians / ``size_reference``, :func:`relags._query_search.scaled_size`) dropped, best ``keep_roots`` (5) kept; from each
+  scene's kept Gaussians / ``size_reference``, :func:`relags.query_search.scaled_size`) dropped, best ``keep_roots`` (5) kept; from each
   root the search replaces a cluster by those of its children that score strictly higher
   (children under ``min_child_fraction`` (1 %) of the parent's size ignored), repeating down to
   level 1 (the reference descends one level only); the matches are ranked and those before the
@@ -24,7 +24,7 @@ from typing import Sequence
 import numpy as np
 import pandas as pd
 
-from relags._query_search import (
+from relags.query_search import (
     CANONICAL_NEGATIVES,
     children_index,
     cosine,

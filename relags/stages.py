@@ -134,7 +134,7 @@ def _run_load(ctx: StageView) -> dict[str, pd.DataFrame]:
             raise InputError(ctx.inputs.language, f"expected language features for {len(cams)} views, found {len(views)}")
         views.check()  # shapes, 3-d features, sizes vs the cameras: from the headers, before any view is rendered
         _check_some_masks(ctx.inputs.language, views)
-        from relags._encoder_fit import check_encoders_fit, feature_dim
+        from relags.encoder_fit import check_encoders_fit, feature_dim
 
         dim = feature_dim(views)
         planned = ctx.memo.get("planned", STAGE_NAMES)

@@ -72,7 +72,7 @@ def test_load_refuses_a_predicate_encoder_of_another_width_than_the_graph_model(
 
 def test_auto_relevancy_uses_lerf_negatives_for_open_clip_only():
     from relags.query import level_scores, uses_lerf
-    from relags._query_search import lerf_relevancy
+    from relags.query_search import lerf_relevancy
 
     assert RunConfig().query.relevancy == "auto"
     assert uses_lerf("auto", OPENCLIP) and not uses_lerf("auto", "minilm") and uses_lerf("lerf", "minilm")
@@ -157,7 +157,7 @@ def test_a_malformed_record_resolves_to_minilm_and_is_refused_at_load_naming_it(
 
 
 def test_auto_predicate_is_the_spec_the_graph_model_records(tmp_path):
-    from relags._encoder_fit import resolve_auto
+    from relags.encoder_fit import resolve_auto
 
     spec = "open_clip:ViT-B-16:/m/open_clip_pytorch_model.bin"
     (tmp_path / "g.json").write_text(json.dumps({"node_feature_dim": 512, "rel_dim": 512, "predicate_encoder_spec": spec}))

@@ -176,14 +176,9 @@ def test_the_benchmark_check_sees_the_old_ways_into_tests():
 SCANNED = ("relags", "flows", "benchmarks", "tests")
 OWNED = ("relags", "flows")
 
-PRIVATE_USES = {
-    "tests/test_encoder_fit.py": {"relags._encoder_fit.resolve_auto", "relags._query_search.lerf_relevancy"},
-    "tests/test_query.py": {"relags._query_search.largest_drop_cut"},
-}
-"""Underscored names still used from outside their package, each a test of that module's own
-internals: two relags-level helper modules that another branch is reworking together with their
-callers (relags/query.py, relags/graph/), so renaming them is left to that work. The test fails
-on any new use and when one of these is gone (drop it)."""
+PRIVATE_USES: dict[str, set[str]] = {}
+"""Underscored names still used from outside their package, with the reason (none now). The test
+fails on any new use and when a listed one is gone (drop it)."""
 
 
 def _is_private(part: str) -> bool:
@@ -266,4 +261,4 @@ def test_the_private_name_check_sees_imports_modules_and_attributes():
     want = {"relags.hierarchy.build._secret", "relags.hierarchy._x", "relags.render._cpu", "relags.manifest._input_hash"}
     assert got == want
     assert private_uses(ROOT / "relags" / "hierarchy" / "merge.py", "from relags.hierarchy.build import _secret\n") == set()
-    assert private_uses(ROOT / "relags" / "eval" / "x.py", "from relags._encoder_fit import resolve_auto\n") == set()
+    assert private_uses(ROOT / "relags" / "eval" / "x.py", "from relags.encoder_fit import resolve_auto\n") == set()

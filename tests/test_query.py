@@ -296,7 +296,7 @@ def test_features_that_do_not_match_the_hierarchy_are_rejected():
 
 
 def test_largest_drop_cut_keeps_all_equal_scores_and_cuts_at_the_first_of_equal_drops():
-    from relags._query_search import largest_drop_cut
+    from relags.query_search import largest_drop_cut
 
     assert largest_drop_cut(np.array([0.7, 0.7])) == 2
     assert largest_drop_cut(np.array([0.9, 0.6, 0.3])) == 1

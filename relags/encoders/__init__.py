@@ -119,7 +119,7 @@ class SentenceTransformerEncoder(MemoEncoder):
 @functools.lru_cache(maxsize=8)
 def get_encoder(name: str = "minilm") -> TextEncoder:
     """The text encoder called ``name``: ``"minilm"`` or a local model path. ``"auto"`` is resolved per
-    scene from its features (:func:`relags._encoder_fit.resolve_auto`); where no scene is at hand it
+    scene from its features (:func:`relags.encoder_fit.resolve_auto`); where no scene is at hand it
     is ``"minilm"``."""
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     os.environ.setdefault("TRANSFORMERS_OFFLINE", "1")

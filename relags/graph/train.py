@@ -323,7 +323,7 @@ def save_model(result: TrainResult, encoder, out: str | Path, dataset: dict, hol
 
     ``spec``, the encoder's spec as given to ``relags train-gnn`` (``open_clip:ARCH:/path``...), is
     recorded as ``node_feature_encoder_spec`` / ``predicate_encoder_spec``: ``encoder.predicate =
-    auto`` then loads the same encoder (:func:`relags._encoder_fit.resolve_auto`)."""
+    auto`` then loads the same encoder (:func:`relags.encoder_fit.resolve_auto`)."""
     import torch
 
     from relags.graph.model import export_onnx

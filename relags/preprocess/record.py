@@ -14,7 +14,7 @@ small JSON file beside the per-image files, which LangSplat's own loaders never 
 
 ``encoder`` is null for random-weight models (tests): no text tower matches them. The record holds
 no times, so the folder's content hash (a cache key input) only changes with what made it.
-``encoder.text = auto`` (the default) resolves to ``encoder`` (:mod:`relags._encoder_fit`).
+``encoder.text = auto`` (the default) resolves to ``encoder`` (:mod:`relags.encoder_fit`).
 """
 
 from __future__ import annotations
