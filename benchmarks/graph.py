@@ -5,6 +5,10 @@ time per epoch on 3DSSG-format scans.
     .venv/bin/python benchmarks/graph.py --train-root /tmp/syn    # plus training s/epoch there
     .venv/bin/python benchmarks/graph.py --objects 200 --threads 2 --model my.onnx
 
+The graph stage runs its sessions on one intra-op thread (``DETERMINISTIC_THREADS``: onnxruntime's
+scatter reductions race on more), so ``--threads 1`` (the default) times what a run does; more
+threads time a faster but irreproducible session.
+
 Two 200-object layouts: "spread" places the objects over a 30 m × 30 m floor (candidate edges =
 pairs with OBB gap < 5.0, both directions) and "dense" is one room where every ordered pair is a
 candidate (M·(M−1) edges, the worst case of the 5.0 rule). Box fitting and descriptors are timed
@@ -128,7 +132,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--model", default=None, help="ONNX model (default: the shipped one)")
     ap.add_argument("--objects", type=int, default=200)
-    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--threads", type=int, default=1, help="onnxruntime intra-op threads (default 1, what the graph stage runs: more are faster but not reproducible, relags.graph.predict.DETERMINISTIC_THREADS)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--train-root", default=None, help="3DSSG-format scans for the training timing")
     ap.add_argument("--train-epochs", type=int, default=3)

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 from pathlib import Path
 
 import numpy as np
@@ -86,7 +85,8 @@ class GraphModel:
 
         Args:
             path: the ``.onnx`` file; None = ``relags/graph/weights/model.onnx``.
-            threads: onnxruntime intra-op threads (None = ``$OMP_NUM_THREADS`` or its default).
+            threads: onnxruntime intra-op threads (None = :data:`DETERMINISTIC_THREADS`, 1; more
+                are faster but not reproducible, see there).
             precision: ``"int8"`` (its int8 copy, :mod:`relags.graph.quantize`) or ``"fp32"``; a
                 model whose ``model.json`` has ``int8.disabled`` (an imported one) always runs fp32.
         """
@@ -161,13 +161,21 @@ class GraphModel:
         return self._session.run(None, {"node_feat": nf, "node_geom": ng, "edge_index": e, "edge_geom": eg})[0]
 
 
+DETERMINISTIC_THREADS = 1
+"""onnxruntime intra-op threads of a graph session unless asked otherwise. The network sums a
+node's incoming edges with ``ScatterND(reduction="add")`` and takes group maxima with
+``ScatterElements(reduction="max")``; onnxruntime's CPU kernels for both split the updates over
+threads without ordering or locking (onnxruntime issues #18048, #23396), so with 2 threads the
+same graph gave run-to-run differences of up to 0.045 (fp32) and 0.0035 (int8) in its edge
+embeddings (a 60-object room, CPUs loaded), enough to flip a triplet query. One thread gives the
+same bytes on every run, in-process and on a Dask worker alike."""
+
+
 def _session(p: Path, threads: int | None):
     import onnxruntime as ort
 
     opts = ort.SessionOptions()
-    n = threads or int(os.environ.get("OMP_NUM_THREADS", "0") or 0)
-    if n:
-        opts.intra_op_num_threads = n
+    opts.intra_op_num_threads = threads or DETERMINISTIC_THREADS
     opts.log_severity_level = 3
     opts.add_session_config_entry("session.intra_op.allow_spinning", "0")  # shared CPUs: no busy-waiting
     try:

@@ -124,3 +124,30 @@ def test_a_feature_dimension_or_encoder_mismatch_is_a_clear_error_pointing_to_tr
 def test_loading_a_missing_model_names_the_file_and_says_how_to_train_one(tmp_path):
     with pytest.raises(ModelError, match=r"nope\.onnx: graph model not found; train one .*relags train-gnn"):
         GraphModel.load(tmp_path / "nope.onnx")
+
+
+def test_predictions_are_the_same_bytes_on_every_run_on_busy_cpus(exported):
+    # onnxruntime's ScatterND(add) / ScatterElements(max) CPU kernels race with more than one
+    # intra-op thread (lost updates, onnxruntime #18048): a graph session uses one unless asked
+    import subprocess
+    import sys
+
+    from relags.graph.predict import DETERMINISTIC_THREADS
+
+    path = exported[1]
+    m = 60
+    src, dst = np.nonzero(~np.eye(m, dtype=bool))  # every ordered pair: each node receives 59 edges
+    nf, ng, _, _ = random_graph(m, 1, 384, seed=11)
+    eg = np.random.default_rng(12).normal(size=(src.size, 19)).astype(np.float32)
+    e = np.stack([src, dst]).astype(np.int64)
+    busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
+    try:
+        for precision in ("fp32", "int8"):
+            gm = GraphModel.load(path, precision=precision)
+            assert gm._session.get_session_options().intra_op_num_threads == DETERMINISTIC_THREADS == 1
+            runs = [gm.predict(nf, ng, e, eg) for _ in range(5)]
+            for r in runs[1:]:
+                np.testing.assert_array_equal(r, runs[0])
+    finally:
+        for p in busy:
+            p.kill()
