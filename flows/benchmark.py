@@ -11,6 +11,7 @@ A run holds ``<out>/.relags.lock`` (:func:`flows.execute.output_lock`).
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 from typing import Mapping, Sequence
@@ -177,21 +178,28 @@ def run_plan(
         export: also write each scene's annotations (the annotate flow).
     """
     from flows.logs import run_log
+    from flows.rerun import current_records, previous_run
 
+    t0 = time.perf_counter()
+    cached = None if (in_process or force or export) else current_records(plan)
+    prior = None if cached is None or plan.named else previous_run(plan, plan.failures)
+    if prior:  # nothing to compute and an earlier run folder holds these results: answer with it, touch nothing
+        say = echo or log.info
+        say(f"nothing to compute: every stage of the {len(plan.specs)} scene runs is current; run {prior} holds these results")
+        plan = dataclasses.replace(plan, run_id=prior)
+        with output_lock(plan):
+            return collect_run(plan, cached, plan.failures, time.perf_counter() - t0, {"executor": "cached"})
     with run_log(plan.run_dir):  # every record of the run lands in <run>/relags.log, whatever the console shows
-        return _run_plan(plan, workers, address, slurm, in_process, force, show_progress, echo, export)
+        return _run_plan(plan, workers, address, slurm, in_process, force, show_progress, echo, export, cached, t0)
 
 
-def _run_plan(plan, workers, address, slurm, in_process, force, show_progress, echo, export) -> RunSummary:
+def _run_plan(plan, workers, address, slurm, in_process, force, show_progress, echo, export, cached, t0) -> RunSummary:
     from flows.logs import is_quiet, quiet_console
     from flows.progress import StageProgress
-    from flows.rerun import current_records
     from flows.runner import dask_cluster, ensure_api_server, prefect_environment, task_runner, warm_workers
 
     say = echo or log.info
     total = sum(len(s.stages) + export for s in plan.specs)
-    t0 = time.perf_counter()
-    cached = None if (in_process or force or export) else current_records(plan)
     if cached is not None:
         say(f"nothing to compute: every stage of the {len(plan.specs)} scene runs is current (no Prefect, no Dask)")
         with output_lock(plan):

@@ -53,6 +53,7 @@ class BenchmarkPlan:
         specs: one SceneSpec per (scene, variant).
         variants: the variants' overrides.
         failures: scenes whose inputs could not even be listed (stage 'load').
+        named: the run id was given (``--run-id``), not made from the clock.
     """
 
     run_id: str
@@ -62,6 +63,7 @@ class BenchmarkPlan:
     specs: tuple[SceneSpec, ...]
     variants: Mapping[str, tuple[str, ...]]
     failures: tuple[Failure, ...] = ()
+    named: bool = False
 
     @property
     def run_dir(self) -> Path:
@@ -115,7 +117,7 @@ def build_plan(
             d = scene_out(out, dataset, ref.name, v)
             specs.append(SceneSpec(inputs, d, dataset, v, config, load_cfg, names, tuple(donors)))  # parses the config once
             donors.append(d)
-    return BenchmarkPlan(run_id or new_run_id(), Path(out), dataset, Path(root), tuple(specs), variants, tuple(failures))
+    return BenchmarkPlan(run_id or new_run_id(), Path(out), dataset, Path(root), tuple(specs), variants, tuple(failures), run_id is not None)
 
 
 def segments(stages: Sequence[str], cuts: set[str] | frozenset[str] = frozenset()) -> list[tuple[str, ...]]:

@@ -8,6 +8,8 @@ run folder that already holds exactly these results is left as it is.
   stage keys and the bytes of its ``metrics.parquet`` and ``timings.parquet``, the failures). It
   is stored in ``run.json``; a rerun that computed nothing and finds the same key there leaves the
   folder untouched, so its report stays current too (:func:`relags.report.cache.write_report_cached`).
+- :func:`previous_run`: a plan with nothing to compute and a clock-made run id answers with the
+  newest earlier run folder that holds exactly its results, instead of a new folder and a new report.
 """
 
 from __future__ import annotations
@@ -68,3 +70,21 @@ def unchanged_run(run_dir: Path, key: str) -> dict | None:
     if not all(A.artifact_path(run_dir, n).exists() for n in ("metrics", "timings", "failures")):
         return None
     return info
+
+
+def previous_run(plan, failures: Sequence) -> str | None:
+    """The id of the newest finished run under ``<out>/runs`` whose folder holds exactly the
+    results ``plan`` would collect now (its results key computed with that run's id), else None."""
+    import dataclasses
+
+    runs = plan.out / "runs"
+    if not runs.is_dir():
+        return None
+    found = []
+    for d in runs.iterdir():
+        if d.is_dir() and d.name != plan.run_id and (d / "run.json").is_file():
+            found.append(((d / "run.json").stat().st_mtime_ns, d.name))
+    for _, rid in sorted(found, reverse=True):
+        if unchanged_run(plan.out / "runs" / rid, results_key(dataclasses.replace(plan, run_id=rid), failures)):
+            return rid
+    return None

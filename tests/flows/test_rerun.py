@@ -53,6 +53,26 @@ def test_a_rerun_with_nothing_to_compute_starts_no_engine_and_then_leaves_its_ru
     assert {p: p.stat().st_mtime_ns for p in computed_out.rglob("manifest.json")} == manifests
 
 
+def test_a_rerun_without_a_run_id_answers_with_the_run_folder_that_holds_its_results(reference, computed_out, tiny_root):
+    # a scheduled job rerun with nothing to compute: no new run folder, no new report
+    env = base_env()
+    named = _cmd(tiny_root, computed_out)
+    clock = named[: named.index("--run-id")] + named[named.index("--run-id") + 2 :]
+    first = subprocess.run(named, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert first.returncode == 0, first.stderr[-3000:]
+    before = {p.name: p.stat().st_mtime_ns for p in (computed_out / "runs" / "again").iterdir()}
+    second = subprocess.run(clock, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert second.returncode == 0, second.stderr[-3000:]
+    assert "run again holds these results" in second.stdout
+    assert [d.name for d in (computed_out / "runs").iterdir()] == ["again"]
+    assert {p.name: p.stat().st_mtime_ns for p in (computed_out / "runs" / "again").iterdir()} == before
+    # other results (one variant fewer): a new folder
+    fewer = clock[: clock.index("--variants")] + clock[clock.index("--variants") + 4 :]
+    third = subprocess.run(fewer, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert third.returncode == 0, third.stderr[-3000:]
+    assert "holds these results" not in third.stdout and len(list((computed_out / "runs").iterdir())) == 2
+
+
 def test_one_missing_output_makes_the_plan_need_computing(computed_out, tiny_root):
     plan = build_plan("synthetic", tiny_root, computed_out, None, VARIANTS, overrides=OVERRIDES)
     records = current_records(plan)
