@@ -5,9 +5,9 @@ time per epoch on 3DSSG-format scans.
     .venv/bin/python benchmarks/graph.py --train-root /tmp/syn    # plus training s/epoch there
     .venv/bin/python benchmarks/graph.py --objects 200 --threads 2 --model my.onnx
 
-The graph stage runs its sessions on one intra-op thread (``DETERMINISTIC_THREADS``: onnxruntime's
-scatter reductions race on more), so ``--threads 1`` (the default) times what a run does; more
-threads time a faster but irreproducible session.
+On more than one thread the "fp32" and "int8" runs are the graph cut at its scatter reductions,
+which run in torch (``relags.graph.split_session``: onnxruntime's scatter kernels race on more
+threads); the reference is one whole onnxruntime session, as before.
 
 Two 200-object layouts: "spread" places the objects over a 30 m × 30 m floor (candidate edges =
 pairs with OBB gap < 5.0, both directions) and "dense" is one room where every ordered pair is a
@@ -77,6 +77,22 @@ def legacy_export(model_path, out) -> None:
         G.rows, G.sum_into = saved
 
 
+def _whole_session_model(path, threads: int):
+    """The old path's model: one whole onnxruntime session on ``threads`` (its scatters race on
+    more than one; timed, never compared bit for bit)."""
+    import json
+
+    import onnxruntime as ort
+
+    from relags.graph.predict import GraphModel
+
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = threads
+    opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
+    sess = ort.InferenceSession(str(path), sess_options=opts, providers=["CPUExecutionProvider"])
+    return GraphModel(path, json.loads(path.with_suffix(".json").read_text()), sess, "fp32")
+
+
 def bench_inference(model_path, m: int, threads: int, repeats: int) -> list[dict]:
     import shutil
     import tempfile
@@ -90,7 +106,7 @@ def bench_inference(model_path, m: int, threads: int, repeats: int) -> list[dict
         ref_path = Path(tmp) / "legacy.onnx"
         legacy_export(src, ref_path)
         shutil.copy(src.with_suffix(".json"), ref_path.with_suffix(".json"))
-        models = {"reference": GraphModel.load(ref_path, threads=threads, precision="fp32"),
+        models = {"reference": _whole_session_model(ref_path, threads),
                   "fp32": GraphModel.load(src, threads=threads, precision="fp32"),
                   "int8": GraphModel.load(src, threads=threads, precision="int8")}  # fmt: skip
     gm = models["int8"]
@@ -132,7 +148,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--model", default=None, help="ONNX model (default: the shipped one)")
     ap.add_argument("--objects", type=int, default=200)
-    ap.add_argument("--threads", type=int, default=1, help="onnxruntime intra-op threads (default 1, what the graph stage runs: more are faster but not reproducible, relags.graph.predict.DETERMINISTIC_THREADS)")
+    ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--train-root", default=None, help="3DSSG-format scans for the training timing")
     ap.add_argument("--train-epochs", type=int, default=3)

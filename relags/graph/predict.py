@@ -12,12 +12,14 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 from pathlib import Path
 
 import numpy as np
 
 from relags.errors import InputError
 from relags.graph.geometry import EDGE_DIM, NODE_DIM
+from relags.graph.split_session import SplitSession
 
 logger = logging.getLogger(__name__)
 
@@ -85,8 +87,10 @@ class GraphModel:
 
         Args:
             path: the ``.onnx`` file; None = ``relags/graph/weights/model.onnx``.
-            threads: onnxruntime intra-op threads (None = :data:`DETERMINISTIC_THREADS`, 1; more
-                are faster but not reproducible, see there).
+            threads: onnxruntime intra-op threads (None = ``$OMP_NUM_THREADS``, else onnxruntime's
+                default). On more than one, the graph runs cut at its scatter reductions, which
+                run in torch (:class:`relags.graph.split_session.SplitSession`): the same bytes
+                on any thread count.
             precision: ``"int8"`` (its int8 copy, :mod:`relags.graph.quantize`) or ``"fp32"``; a
                 model whose ``model.json`` has ``int8.disabled`` (an imported one) always runs fp32.
         """
@@ -161,26 +165,42 @@ class GraphModel:
         return self._session.run(None, {"node_feat": nf, "node_geom": ng, "edge_index": e, "edge_geom": eg})[0]
 
 
-DETERMINISTIC_THREADS = 1
-"""onnxruntime intra-op threads of a graph session unless asked otherwise. The network sums a
-node's incoming edges with ``ScatterND(reduction="add")`` and takes group maxima with
-``ScatterElements(reduction="max")``; onnxruntime's CPU kernels for both split the updates over
-threads without ordering or locking (onnxruntime issues #18048, #23396), so with 2 threads the
-same graph gave run-to-run differences of up to 0.045 (fp32) and 0.0035 (int8) in its edge
-embeddings (a 60-object room, CPUs loaded), enough to flip a triplet query. One thread gives the
-same bytes on every run, in-process and on a Dask worker alike."""
+_ARENA: list = []
+
+
+def _shared_arena(ort) -> None:
+    """Register one CPU arena allocator with onnxruntime's environment (once per process)."""
+    if not _ARENA:
+        info = ort.OrtMemoryInfo("Cpu", ort.OrtAllocatorType.ORT_ARENA_ALLOCATOR, 0, ort.OrtMemType.DEFAULT)
+        ort.create_and_register_allocator(info, ort.OrtArenaCfg(0, -1, -1, -1))
+        _ARENA.append(info)
 
 
 def _session(p: Path, threads: int | None):
     import onnxruntime as ort
 
-    opts = ort.SessionOptions()
-    opts.intra_op_num_threads = threads or DETERMINISTIC_THREADS
-    opts.log_severity_level = 3
-    opts.add_session_config_entry("session.intra_op.allow_spinning", "0")  # shared CPUs: no busy-waiting
+    n = threads or int(os.environ.get("OMP_NUM_THREADS", "0") or 0)  # 0: onnxruntime's default (the cores)
+
+    def make(model):
+        opts = ort.SessionOptions()
+        if n:
+            opts.intra_op_num_threads = n
+        opts.log_severity_level = 3
+        opts.add_session_config_entry("session.intra_op.allow_spinning", "0")  # shared CPUs: no busy-waiting
+        if n != 1:  # the parts of a split graph share one arena (each would keep its own peak)
+            _shared_arena(ort)
+            opts.add_session_config_entry("session.use_env_allocators", "1")
+        return ort.InferenceSession(model, sess_options=opts, providers=["CPUExecutionProvider"])
+
     try:
-        return ort.InferenceSession(str(p), sess_options=opts, providers=["CPUExecutionProvider"])
-    except Exception as e:  # onnxruntime raises its own exception types
+        if n != 1:  # onnxruntime's scatter reductions race on more than one thread (relags.graph.split_session)
+            try:
+                return SplitSession(p, make)
+            except NotImplementedError as e:
+                logger.info("%s: %s; running it whole on one thread", p, e)
+                n = 1
+        return make(str(p))
+    except Exception as e:  # onnxruntime and onnx raise their own exception types
         raise ModelError(p, f"cannot load ONNX model ({type(e).__name__}: {str(e).splitlines()[0][:200]})") from None
 
 

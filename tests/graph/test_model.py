@@ -126,13 +126,13 @@ def test_loading_a_missing_model_names_the_file_and_says_how_to_train_one(tmp_pa
         GraphModel.load(tmp_path / "nope.onnx")
 
 
-def test_predictions_are_the_same_bytes_on_every_run_on_busy_cpus(exported):
+def test_predictions_are_the_same_bytes_on_every_run_and_thread_count_on_busy_cpus(exported):
     # onnxruntime's ScatterND(add) / ScatterElements(max) CPU kernels race with more than one
-    # intra-op thread (lost updates, onnxruntime #18048): a graph session uses one unless asked
+    # intra-op thread (lost updates, onnxruntime #18048): on more, the graph runs cut at them
     import subprocess
     import sys
 
-    from relags.graph.predict import DETERMINISTIC_THREADS
+    from relags.graph.split_session import SplitSession
 
     path = exported[1]
     m = 60
@@ -143,11 +143,38 @@ def test_predictions_are_the_same_bytes_on_every_run_on_busy_cpus(exported):
     busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
     try:
         for precision in ("fp32", "int8"):
-            gm = GraphModel.load(path, precision=precision)
-            assert gm._session.get_session_options().intra_op_num_threads == DETERMINISTIC_THREADS == 1
-            runs = [gm.predict(nf, ng, e, eg) for _ in range(5)]
-            for r in runs[1:]:
-                np.testing.assert_array_equal(r, runs[0])
+            one = GraphModel.load(path, precision=precision, threads=1)
+            assert not isinstance(one._session, SplitSession)  # one thread: the plain session, the reference
+            want = one.predict(nf, ng, e, eg)
+            for threads in (2, 3):
+                gm = GraphModel.load(path, precision=precision, threads=threads)
+                assert isinstance(gm._session, SplitSession)
+                for _ in range(4):
+                    np.testing.assert_array_equal(gm.predict(nf, ng, e, eg), want)
     finally:
         for p in busy:
             p.kill()
+
+
+def test_the_split_session_cuts_at_every_scatter_and_equals_the_whole_graph_on_one_thread(exported):
+    import onnx
+    import onnxruntime as ort
+
+    from relags.graph.split_session import SplitSession, scatter_nodes
+
+    path = exported[1]
+    assert len(scatter_nodes(onnx.load(str(path)))) == 3  # softmax max, softmax sum, message sum
+
+    def make(model, n=1):
+        o = ort.SessionOptions()
+        o.intra_op_num_threads = n
+        return ort.InferenceSession(model, sess_options=o, providers=["CPUExecutionProvider"])
+
+    whole = make(str(path))
+    split = SplitSession(path, lambda b: make(b, 2))
+    assert [s[0] for s in split.steps] == ["onnx", "scatter", "onnx", "scatter", "onnx", "scatter", "onnx"]
+    for m, n_e in [(2, 2), (6, 40), (30, 500)]:
+        nf, ng, ed, eg = random_graph(m, n_e, 384, seed=m + n_e)
+        ed[1, :3] = 0  # repeated targets; some nodes receive nothing
+        feeds = {"node_feat": nf, "node_geom": ng, "edge_index": ed, "edge_geom": eg}
+        np.testing.assert_array_equal(split.run(None, feeds)[0], whole.run(None, feeds)[0])
