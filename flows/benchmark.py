@@ -183,14 +183,17 @@ def run_plan(
     t0 = time.perf_counter()
     cached = None if (in_process or force or export) else current_records(plan)
     prior = None if cached is None or plan.named else previous_run(plan, plan.failures)
-    if prior:  # nothing to compute and an earlier run folder holds these results: answer with it, touch nothing
-        say = echo or log.info
-        say(f"nothing to compute: every stage of the {len(plan.specs)} scene runs is current; run {prior} holds these results")
-        plan = dataclasses.replace(plan, run_id=prior)
-        with output_lock(plan):
-            return collect_run(plan, cached, plan.failures, time.perf_counter() - t0, {"executor": "cached"})
+    if prior:  # an earlier run folder holds these results: answer with it, touch nothing (not even a log)
+        return _collect_cached(dataclasses.replace(plan, run_id=prior), cached, t0, echo, f"; run {prior} holds these results")
     with run_log(plan.run_dir):  # every record of the run lands in <run>/relags.log, whatever the console shows
         return _run_plan(plan, workers, address, slurm, in_process, force, show_progress, echo, export, cached, t0)
+
+
+def _collect_cached(plan: BenchmarkPlan, cached, t0: float, echo, why: str) -> RunSummary:
+    """Collect a plan with nothing to compute (``cached``: its records) into its run folder."""
+    (echo or log.info)(f"nothing to compute: every stage of the {len(plan.specs)} scene runs is current{why}")
+    with output_lock(plan):
+        return collect_run(plan, cached, plan.failures, time.perf_counter() - t0, {"executor": "cached"})
 
 
 def _run_plan(plan, workers, address, slurm, in_process, force, show_progress, echo, export, cached, t0) -> RunSummary:
@@ -201,9 +204,7 @@ def _run_plan(plan, workers, address, slurm, in_process, force, show_progress, e
     say = echo or log.info
     total = sum(len(s.stages) + export for s in plan.specs)
     if cached is not None:
-        say(f"nothing to compute: every stage of the {len(plan.specs)} scene runs is current (no Prefect, no Dask)")
-        with output_lock(plan):
-            return collect_run(plan, cached, plan.failures, time.perf_counter() - t0, {"executor": "cached"})
+        return _collect_cached(plan, cached, t0, echo, " (no Prefect, no Dask)")
     if in_process:
         with StageProgress(total, show_progress) as bar:
             return run_in_process(plan, force, bar.tick, export)

@@ -46,14 +46,21 @@ def _file_hash(path: Path) -> str | None:
         return None
 
 
-def results_key(plan, failures: Sequence) -> str:
-    """Hash of the results a run folder of ``plan`` holds (see the module docstring)."""
+def _result_rows(plan) -> list:
+    """Per (scene, variant): label, folder, done stage keys, metrics/timings file hashes."""
     rows = []
     for s in plan.specs:
         man = M.read_manifest(s.out) or {}
         keys = {k: v.get("key") for k, v in sorted(man.get("stages", {}).items()) if v.get("status") == "done"}
         files = {n: _file_hash(A.artifact_path(s.out, n)) for n in ("metrics", "timings")}
         rows.append([s.label, str(s.out), keys, files])
+    return rows
+
+
+def results_key(plan, failures: Sequence, rows: list | None = None) -> str:
+    """Hash of the results a run folder of ``plan`` holds (see the module docstring; ``rows``:
+    :func:`_result_rows` of ``plan`` when already read)."""
+    rows = _result_rows(plan) if rows is None else rows
     ident = {"run_id": plan.run_id, "dataset": plan.dataset, "root": str(plan.root), "out": str(plan.out)}
     return H.hash_json({**ident, "variants": {k: list(v) for k, v in plan.variants.items()}, "rows": rows,
                         "failures": sorted([f.scene, f.variant, f.stage, f.error, f.reason] for f in failures)})  # fmt: skip
@@ -80,11 +87,9 @@ def previous_run(plan, failures: Sequence) -> str | None:
     runs = plan.out / "runs"
     if not runs.is_dir():
         return None
-    found = []
-    for d in runs.iterdir():
-        if d.is_dir() and d.name != plan.run_id and (d / "run.json").is_file():
-            found.append(((d / "run.json").stat().st_mtime_ns, d.name))
-    for _, rid in sorted(found, reverse=True):
-        if unchanged_run(plan.out / "runs" / rid, results_key(dataclasses.replace(plan, run_id=rid), failures)):
-            return rid
+    found = sorted(((d / "run.json").stat().st_mtime_ns, d) for d in runs.iterdir() if d.name != plan.run_id and (d / "run.json").is_file())
+    rows = _result_rows(plan)  # the same for every candidate: only the run id differs
+    for _, d in reversed(found):
+        if unchanged_run(d, results_key(dataclasses.replace(plan, run_id=d.name), failures, rows)):
+            return d.name
     return None

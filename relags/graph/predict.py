@@ -10,6 +10,7 @@ the fly in a temporary folder when it is missing.
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
 import os
@@ -165,15 +166,13 @@ class GraphModel:
         return self._session.run(None, {"node_feat": nf, "node_geom": ng, "edge_index": e, "edge_geom": eg})[0]
 
 
-_ARENA: list = []
-
-
-def _shared_arena(ort) -> None:
+@functools.cache
+def _shared_arena() -> None:
     """Register one CPU arena allocator with onnxruntime's environment (once per process)."""
-    if not _ARENA:
-        info = ort.OrtMemoryInfo("Cpu", ort.OrtAllocatorType.ORT_ARENA_ALLOCATOR, 0, ort.OrtMemType.DEFAULT)
-        ort.create_and_register_allocator(info, ort.OrtArenaCfg(0, -1, -1, -1))
-        _ARENA.append(info)
+    import onnxruntime as ort
+
+    info = ort.OrtMemoryInfo("Cpu", ort.OrtAllocatorType.ORT_ARENA_ALLOCATOR, 0, ort.OrtMemType.DEFAULT)
+    ort.create_and_register_allocator(info, ort.OrtArenaCfg(0, -1, -1, -1))
 
 
 def _session(p: Path, threads: int | None):
@@ -188,7 +187,7 @@ def _session(p: Path, threads: int | None):
         opts.log_severity_level = 3
         opts.add_session_config_entry("session.intra_op.allow_spinning", "0")  # shared CPUs: no busy-waiting
         if n != 1:  # the parts of a split graph share one arena (each would keep its own peak)
-            _shared_arena(ort)
+            _shared_arena()
             opts.add_session_config_entry("session.use_env_allocators", "1")
         return ort.InferenceSession(model, sess_options=opts, providers=["CPUExecutionProvider"])
 

@@ -5,22 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from relags.render.orbit import look_at
 from relags.scene import SH_C0, Camera, GaussianScene, ViewLanguage
-
-
-def look_at(eye, target=(0.0, 0.0, 0.0), up=(0.0, 0.0, 1.0)) -> np.ndarray:
-    """(4, 4) OpenCV world-to-camera matrix (x right, y down, z forward)."""
-    eye, target, up = (np.asarray(v, np.float64) for v in (eye, target, up))
-    z = target - eye
-    z /= np.linalg.norm(z)
-    x = np.cross(z, up)
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    R = np.stack([x, y, z])
-    M = np.eye(4)
-    M[:3, :3] = R
-    M[:3, 3] = -R @ eye
-    return M
 
 
 def ring_cameras(n=8, radius=5.0, height=1.5, width=64, h=48, f=55.0, target=(0.0, 0.0, 0.0)) -> list[Camera]:

@@ -10,23 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from relags.render.orbit import look_at
+from relags.scene import Camera
 from relags.synth.gaussians import _obj_bounds
 from relags.synth.layout import Room
-from relags.scene import Camera
-
-
-def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """(4, 4) world-to-camera (OpenCV: x right, y down, z forward) for a camera at ``eye`` looking at ``target``."""
-    f = target - eye
-    f = f / np.linalg.norm(f)
-    r = np.cross(f, np.array([0.0, 0.0, 1.0]))
-    r /= np.linalg.norm(r)
-    d = np.cross(f, r)  # image down
-    R = np.stack([r, d, f])  # rows = camera axes in world
-    V = np.eye(4)
-    V[:3, :3] = R
-    V[:3, 3] = -R @ eye
-    return V
 
 
 def make_cameras(room: Room, rng: np.random.Generator, n_views: int, width: int, height: int, hfov_deg: float = 75.0) -> list[Camera]:
