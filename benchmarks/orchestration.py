@@ -16,7 +16,8 @@ Measures, on the same machine in the same run:
   workers' one, so its wall time is not a like-for-like baseline for the flow's;
 - a rerun of the 1-worker plan, nothing to compute (``run_plan``: no Prefect, no Dask).
 
-Cluster start and the Prefect API server start are timed separately (they are paid once per run).
+Peak RSS: the client process (flow, planning, in-process run), and per run the largest peak a
+stage reported on the workers (``StageRecord.peak_rss_mb``). Cluster start and the Prefect API server start are timed separately (they are paid once per run).
 Numbers on a shared or loaded machine are noisy; the script prints the load average beside them.
 """
 
@@ -25,6 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import shutil
 import sys
 import time
@@ -57,6 +59,7 @@ def _run(root: Path, out: Path, workers: int, scenes: int, overrides: tuple[str,
         "stage_sum_s": stage_sum,
         "overhead_s": s.wall_s - stage_sum / workers,
         "overhead_per_scene_s": (s.wall_s - stage_sum / workers) / scenes,
+        "stage_peak_rss_mib": max((r.peak_rss_mb for r in ran), default=0.0),
         "failed": s.n_failed,
         "stages_ran": len(ran),
     }
@@ -123,6 +126,7 @@ def main() -> None:
         "in_process_all_threads": {"wall_s": t_ip, "stage_sum_s": ip_stages, "loop_overhead_s": t_ip - ip_stages},
         "speedup_2_over_1": speedup,
         "overhead_fraction_1_worker": frac,
+        "peak_rss_mib_client": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,  # flow, planning, collection
         "targets": {
             "speedup>=1.8": speedup >= 1.8,
             "overhead<5%": frac < 0.05,
