@@ -267,13 +267,6 @@ def _pairs(subs, objs, edge_of, top, n_levels) -> list[tuple[Match, Match, float
     return out
 
 
-def _group(cands: list[Match], floor: float | None) -> list[Match]:
-    """The candidates a plain query would return: those before the largest score drop, and (on
-    the paper's LERF scale) at or above ``floor``."""
-    g = cands[: largest_drop_cut(np.array([m.score for m in cands]))]
-    return [m for m in g if floor is None or m.score >= floor]
-
-
 def _choose_paper(pairs, cfg: QueryConfig):
     pairs = sorted(pairs, key=lambda p: (-p[0].score, -p[1].score, -p[2], p[0].level, p[0].cluster, p[1].cluster))
     ok = [p for p in pairs if p[0].score >= cfg.subject_min and p[1].score >= cfg.object_min and p[2] >= cfg.relation_min]
@@ -292,16 +285,38 @@ def _within(ranked, best: float, key, margin: float) -> list:
     return chosen
 
 
-def _choose_relation(subs, objs, edge_of, top, n_levels, cfg: QueryConfig, lerf: bool, threshold: float):
+def _floored(cands: list[Match], floor: float | None) -> list[Match]:
+    """Candidates at or above ``floor`` (the paper's LERF-scale thresholds); all of them when none is."""
+    kept = [m for m in cands if floor is None or m.score >= floor]
+    return kept or list(cands)
+
+
+def joint_score(log_relation: float, subject_gap: float, object_gap: float, margin: float) -> float:
+    """Log-score of a (subject, object) pair for ``triplet_rank='relation'`` (ours).
+
+    ``log_relation + (subject_gap + object_gap) / margin``. ``log_relation`` is the log of the
+    relation's probability (per-edge softmax over the predicate vocabulary), or without a
+    vocabulary the cosine over the temperature (the same softmax's unnormalised logit); the gaps
+    are the candidates' text scores minus the best candidate's (≤ 0), so a gap of one
+    ``subject_margin`` (the paper's "equally good subjects", 0.02) costs a factor e. A clearly
+    better related pair can thus take a subject the plain text ranks second, and between equally
+    related pairs the text decides.
+    """
+    return float(log_relation + (subject_gap + object_gap) / margin)
+
+
+def _choose_relation(subs, objs, edge_of, top, n_levels, cfg: QueryConfig, lerf: bool, threshold: float, probability: bool):
     floor_s, floor_o = (cfg.subject_min, cfg.object_min) if lerf else (None, None)
-    pairs = _pairs(_group(subs, floor_s), _group(objs, floor_o), edge_of, top, n_levels)
-    if not pairs:
-        pairs = _pairs(subs, objs, edge_of, top, n_levels)
+    subs, objs = _floored(subs, floor_s), _floored(objs, floor_o)
+    pairs = _pairs(subs, objs, edge_of, top, n_levels)
     if not pairs:
         return [], ""
-    ranked = sorted(pairs, key=lambda p: (-p[2], -p[0].score, -p[1].score, p[0].level, p[0].cluster, p[1].cluster))
+    best_s, best_o = max(m.score for m in subs), max(m.score for m in objs)
+    log_rel = (lambda r: np.log(max(r, 1e-12))) if probability else (lambda r: r / cfg.relation_tau)
+    scored = [(joint_score(log_rel(p[2]), p[0].score - best_s, p[1].score - best_o, cfg.subject_margin), p) for p in pairs]
+    ranked = [p for _, p in sorted(scored, key=lambda t: (-t[0], -t[1][2], t[1][0].level, t[1][0].cluster, t[1][1].cluster))]
     mode = "triplet" if ranked[0][2] >= threshold else "triplet_fallback"
-    return _within(ranked, ranked[0][2], lambda p: p[2], cfg.subject_margin), mode
+    return ranked[:1], mode
 
 
 def _choose(subs, objs, edges, predicate, vocabulary, parents, n_levels, cfg: QueryConfig, has_negatives: bool):
@@ -313,7 +328,7 @@ def _choose(subs, objs, edges, predicate, vocabulary, parents, n_levels, cfg: Qu
     lerf = cfg.relevancy == "lerf" or (cfg.relevancy == "auto" and has_negatives)
     edge_of = _edge_lookup(edges, predicate, vocabulary, cfg.relation_tau)
     threshold = cfg.relation_min if vocabulary is None else 1.0 / (len(vocabulary) + 1)
-    return _choose_relation(subs, objs, edge_of, top, n_levels, cfg, lerf, threshold)
+    return _choose_relation(subs, objs, edge_of, top, n_levels, cfg, lerf, threshold, vocabulary is not None)
 
 
 def triplet_search(
@@ -338,14 +353,15 @@ def triplet_search(
       and relation (cosine) >= ``relation_min`` rank by (subject, object, relation); up to 3
       subjects within ``subject_margin`` of the best qualifying subject. Without a qualifying pair:
       the best-ranked pair.
-    - ``"relation"`` (ours, the default): the subjects are the candidates a plain subject query
-      would return (those before the largest score drop; on LERF's relevancy scale, for CLIP-like
-      encoders, also >= ``subject_min``: the paper's thresholds keep their meaning there, while
-      cosines of other encoders carry no absolute scale), likewise the objects; the pair of best
-      relation wins (:func:`relation_scores`: a probability over ``vocabulary`` when given),
-      with up to 3 subjects within ``subject_margin`` of the best relation. The mode is
-      ``"triplet"`` when that relation beats chance (1 / (vocabulary + 1); ``relation_min`` for
-      cosines), else ``"triplet_fallback"``.
+    - ``"relation"`` (ours, the default): every (subject, object) candidate pair joined by an edge
+      is scored by :func:`joint_score`, the log of its relation (:func:`relation_scores`: a
+      probability over ``vocabulary`` when given) plus the subject's and the object's text-score
+      gaps to the best candidate divided by ``subject_margin``; the best pair wins (one subject:
+      a disambiguating query asks for one instance). On LERF's relevancy scale (CLIP-like
+      encoders) candidates under ``subject_min`` / ``object_min`` are left out when others pass:
+      the paper's thresholds keep their meaning there, while cosines of other encoders carry no
+      absolute scale. The mode is ``"triplet"`` when the winning relation beats chance
+      (1 / (vocabulary + 1); ``relation_min`` for cosines), else ``"triplet_fallback"``.
 
     Without any edge between candidates: the best subject candidate.
 

@@ -3,7 +3,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 import pytest
-from reference.query import relation_probability_ref, tree_search_ref
+from reference.query import joint_choice_ref, relation_probability_ref, tree_search_ref
 
 from relags.config import QueryConfig
 from relags.query import CANONICAL_NEGATIVES, level_scores, relation_scores, tree_search, triplet_search
@@ -364,6 +364,52 @@ def test_relation_rank_keeps_a_lone_subject_and_says_fallback_below_chance():
     third = unit(np.eye(4)[2])
     r = triplet_search(AX["mug"], third, AX["table"], feats, h, edges, vocabulary=voc)
     assert r.mode == "triplet_fallback" and len(r.matches) >= 1
+
+
+def test_relation_rank_takes_the_lower_scoring_subject_when_only_it_is_related():
+    # mug 2 scores 0.1 below mug 1 but only mug 2 is ON the table: a gap of 0.1 costs e^-5, mug 1's
+    # relation (NEAR, cos(on, near) = 0) costs about e^-14
+    l3 = np.repeat(np.arange(4), 400)
+    h = hierarchy_from_labels(np.stack([l3, l3, l3]))
+    mug2 = unit(0.9 * AX["mug"] + np.sqrt(1 - 0.81) * AX["x"])
+    f = np.stack([unit(AX["table"]), AX["mug"], mug2, unit(AX["screen"])])
+    on, near = unit(np.eye(4)[0]), unit(np.eye(4)[1])
+    voc = np.eye(4)[:3].astype(np.float32)
+    edges = pd.DataFrame({"level": [3, 3], "src": [1, 2], "dst": [0, 0], "embedding": [near, on]})
+    r = triplet_search(AX["mug"], on, AX["table"], [f, f, f], h, edges, vocabulary=voc)
+    assert r.mode == "triplet" and [m.cluster for m in r.matches] == [2]
+    # the same gap against equal relations: the text decides
+    r = triplet_search(AX["mug"], on, AX["table"], [f, f, f], h, edges.assign(embedding=[on, on]), vocabulary=voc)
+    assert [m.cluster for m in r.matches] == [1]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_relation_rank_matches_the_loop_reference_on_random_scenes(seed):
+    rng = np.random.default_rng(seed)
+    n_obj, per = 8, 400
+    l3 = np.repeat(np.arange(n_obj), per)
+    l2 = np.repeat(np.arange(2 * n_obj), per // 2)
+    h = hierarchy_from_labels(np.stack([l2, l2, l3]))
+    feats = [unit(rng.normal(size=(2 * n_obj, 6)) + 2 * AX["mug"]) for _ in range(2)]
+    feats = [np.stack([unit(v) for v in f]) for f in feats] + [np.stack([unit(v) for v in rng.normal(size=(n_obj, 6)) + 2 * AX["mug"]])]
+    pairs = [(a, b) for a in range(n_obj) for b in range(n_obj) if a != b and rng.random() < 0.6]
+    emb = [unit(rng.normal(size=5)) for _ in pairs]
+    edges = pd.DataFrame({"level": [3] * len(pairs), "src": [a for a, _ in pairs], "dst": [b for _, b in pairs], "embedding": emb})
+    voc = rng.normal(size=(6, 5)).astype(np.float32)
+    pred, subj, obj = voc[1], unit(AX["mug"] + 0.3 * AX["x"]), unit(AX["mug"] + 0.3 * AX["table"])
+    cfg = replace(QueryConfig(), size_reference=0, min_root_size=0, triplet_min_size=0)
+    r = triplet_search(subj, pred, obj, feats, h, edges, cfg, vocabulary=voc)
+    s_scores, o_scores = level_scores(feats, subj), level_scores(feats, obj)
+    from relags.query import _top_ancestor, _triplet_candidates  # the candidate lists the search itself uses
+
+    subs = [(m.level, m.cluster, m.score) for m in _triplet_candidates(s_scores, h, cfg)]
+    objs = [(m.level, m.cluster, m.score) for m in _triplet_candidates(o_scores, h, cfg)]
+    table = {(3, a, b): e for (a, b), e in zip(pairs, emb)}
+    ref = joint_choice_ref(subs, objs, table, _top_ancestor(h.parents), 3, pred, voc, cfg.relation_tau, cfg.subject_margin)
+    assert ref is not None
+    assert [(m.level, m.cluster) for m in r.matches] == [ref[0][:2]]
+    assert [(m.level, m.cluster) for m in r.objects] == [ref[1][:2]]
+    assert r.relations[0] == pytest.approx(ref[2], rel=1e-4, abs=1e-9)
 
 
 def test_unknown_triplet_rank_is_refused():

@@ -20,7 +20,7 @@ def register(app: typer.Typer) -> None:
         encoder: str = typer.Option("minilm", help="Text encoder for class names and predicates: 'minilm', 'open_clip:ARCH:/path/weights.bin' (for features of relags preprocess / LangSplat) or a local model folder."),
         features: Path = typer.Option(None, "--features", help="A language_features folder made by relags preprocess: train for the encoder its relags_features.json names (instead of --encoder)."),
         max_rotation: float = typer.Option(math.pi / 4, help="Augmentation: random yaw within ± this (radians)."),
-        train_gap: float = typer.Option(0.2, help="Unannotated pairs with OBB gap < this become 'none' training edges."),
+        train_gap: float = typer.Option(5.0, help="Unannotated pairs with OBB gap < this become 'none' training edges (default: the inference candidate gap; the reference used 0.2)."),
         holdout_root: Path = typer.Option(None, help="Optional held-out 3DSSG-format scans evaluated after training (metrics in model.json)."),
         card: Path = typer.Option(None, help="Optional MODEL_CARD.md to write from the recorded data, config and metrics."),
         threads: int = typer.Option(0, help="torch threads (0 = torch's default)."),
@@ -51,7 +51,7 @@ def register(app: typer.Typer) -> None:
             typer.echo(f"epoch {h['epoch']:3d} {h['loss_kind']:8s} loss {h['loss']:.4f}  val R@3 {h['val_r3']:.3f}  ({h['seconds']:.1f} s)")
 
         res = train(scans, enc, cfg, progress=show)
-        data = {"dataset": dataset, "root": ", ".join(map(str, root)), "n_scans": len(scans), "n_objects": int(sum(len(s.labels) for s in scans)), "n_relations": int(sum(len(s.relations) for s in scans))}
+        data = {"dataset": dataset, "root": ", ".join(map(str, root)), "n_scans": len(scans), "n_objects": int(sum(len(s.labels) for s in scans)), "n_relations": int(sum(len(s.relations) for s in scans)), "processed": bool(processed)}
         holdout = None
         if holdout_root is not None:
             save_model(res, enc, out, data, spec=encoder)  # export first, then evaluate the exported ONNX

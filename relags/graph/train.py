@@ -47,7 +47,8 @@ class TrainConfig:
         cosine_epochs: epochs trained with the cosine loss before switching to InfoNCE.
         tau: InfoNCE temperature.
         max_rotation: augmentation yaw range (radians), ±.
-        train_gap: unannotated pairs with OBB gap < this become ``none`` training edges.
+        train_gap: unannotated pairs with OBB gap < this become ``none`` training edges (default: the
+            graph stage's candidate gap, so training sees the pairs inference predicts; the reference: 0.2).
         feature_noise: node-feature noise (see ``class_features``).
         val_fraction: fraction of scans held out for validation (at least one).
         seed: the seed.
@@ -63,7 +64,7 @@ class TrainConfig:
     cosine_epochs: int = 20
     tau: float = 0.07
     max_rotation: float = math.pi / 4
-    train_gap: float = 0.2
+    train_gap: float = 5.0
     feature_noise: float = 0.6
     val_fraction: float = 0.2
     seed: int = 0

@@ -75,3 +75,34 @@ def relation_probability_ref(edge_embedding, predicate, vocabulary, tau):
     m = max(logits)
     den = sum(math.exp(x - m) for x in logits)
     return math.exp(logits[0] - m) / den
+
+
+def joint_choice_ref(subjects, objects, edges, top_level, n_levels, predicate, vocabulary, tau, margin):
+    """The (subject, object) pair ``triplet_rank='relation'`` picks, by a plain loop over every pair.
+
+    ``subjects`` / ``objects``: lists of (level, cluster, score); ``edges``: {(level, src, dst):
+    embedding}; ``top_level(level, cluster)``: the top-level ancestor. A pair is joined by its own
+    edge at a common level, else by the top-level edge between the two ancestors (never when the
+    ancestors are one cluster). Score: log P(predicate) (``relation_probability_ref``) plus the two
+    text-score gaps to the best candidate over ``margin``; ties go to the higher relation, then the
+    lower (level, cluster) of the subject, then the lower object cluster.
+    """
+    import math
+
+    best_s = max(s[2] for s in subjects)
+    best_o = max(o[2] for o in objects)
+    best = None
+    for s in subjects:
+        for o in objects:
+            key = (s[0], s[1], o[1])
+            if not (s[0] == o[0] and s[1] != o[1] and key in edges):
+                ts, to = top_level(s[0], s[1]), top_level(o[0], o[1])
+                key = (n_levels, ts, to)
+                if ts == to or key not in edges:
+                    continue
+            p = relation_probability_ref(edges[key], predicate, vocabulary, tau)
+            score = math.log(max(p, 1e-12)) + ((s[2] - best_s) + (o[2] - best_o)) / margin
+            rank = (-score, -p, s[0], s[1], o[1])
+            if best is None or rank < best[0]:
+                best = (rank, s, o, p)
+    return None if best is None else (best[1], best[2], best[3])
