@@ -1,6 +1,6 @@
 """Query quality on synthetic rooms (issue 7's two claims), with the shipped models.
 
-    .venv/bin/python benchmarks/queries.py [--scenes 3] [--size small] [--seed 0] [--workdir /tmp/relags-bench-queries]
+    .venv/bin/python benchmarks/queries.py [--scenes 3] [--size small] [--seed 606] [--workdir /tmp/relags-bench-queries]
 
 Generates the scenes (once), runs load → graph in-process with the default config, then prints:
 
@@ -112,7 +112,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenes", type=int, default=3)
     ap.add_argument("--size", default="small")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=606, help="synthetic seed; the shipped graph model was trained on 0, 2 and 3, the query rule tuned on 101, 202, 303, 404 and 505")
     ap.add_argument("--workdir", type=Path, default=Path("/tmp/relags-bench-queries"))
     ap.add_argument("--set", action="append", default=[], help="config override, e.g. query.size_reference=0")
     args = ap.parse_args()

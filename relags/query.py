@@ -191,7 +191,7 @@ def tree_search(
     return QueryResult(_gaussians(np.asarray(hierarchy.labels), matches), matches)
 
 
-def _triplet_candidates(scores, hierarchy, cfg: QueryConfig) -> list[Match]:
+def triplet_candidates(scores, hierarchy, cfg: QueryConfig) -> list[Match]:
     # Candidates: every cluster the descent ends at from the top `triplet_top` roots (no largest-drop
     # cut, no keep-5), clusters of <= triplet_min_size Gaussians (scaled) dropped, best `triplet_top` kept.
     n = _scene_size(hierarchy)
@@ -202,7 +202,7 @@ def _triplet_candidates(scores, hierarchy, cfg: QueryConfig) -> list[Match]:
     return [m for m in cands if sizes[m.level - 1][m.cluster] > min_size][: cfg.triplet_top]
 
 
-def _top_ancestor(parents):
+def top_ancestor(parents):
     """``f(level, cluster)``: the top-level cluster containing a cluster of a (1-based) level."""
     par = [np.asarray(p, np.int64) for p in parents]
 
@@ -321,7 +321,7 @@ def _choose_relation(subs, objs, edge_of, top, n_levels, cfg: QueryConfig, lerf:
 
 def _choose(subs, objs, edges, predicate, vocabulary, parents, n_levels, cfg: QueryConfig, has_negatives: bool):
     """The chosen (subject, object, relation) pairs and the mode, by ``cfg.triplet_rank``."""
-    top = _top_ancestor(parents)
+    top = top_ancestor(parents)
     if cfg.triplet_rank == "paper":
         pairs = _pairs(subs, objs, _edge_lookup(edges, predicate, None, 1.0), top, n_levels)
         return _choose_paper(pairs, cfg) if pairs else ([], "")
@@ -378,8 +378,8 @@ def triplet_search(
         raise ValueError(f"query.triplet_rank must be 'relation' or 'paper', got {cfg.triplet_rank!r}")
     s_scores = level_scores(features, subject, cfg.relevancy, negatives)
     o_scores = level_scores(features, obj, cfg.relevancy, negatives)
-    subs = _triplet_candidates(s_scores, hierarchy, cfg)
-    objs = _triplet_candidates(o_scores, hierarchy, cfg)
+    subs = triplet_candidates(s_scores, hierarchy, cfg)
+    objs = triplet_candidates(o_scores, hierarchy, cfg)
     labels = np.asarray(hierarchy.labels)
     chosen, mode = _choose(subs, objs, edges, predicate, vocabulary, hierarchy.parents, len(features), cfg, negatives is not None)
     if not chosen:

@@ -27,7 +27,7 @@ def register(app: typer.Typer) -> None:
         scenes: int = typer.Option(2, "--scenes", help="Scenes to synthesise when the dataset is absent."),
         size: str = typer.Option("demo", "--size", help="Synthetic size when synthesising: tiny, demo, small, medium, large."),
         outlier_share: float = typer.Option(DEMO_OUTLIER_SHARE, "--outlier-share", help="Share of outlier object masks when synthesising."),
-        seed: int = typer.Option(0, "--seed", help="Synthetic seed."),
+        seed: int = typer.Option(1, "--seed", help="Synthetic seed (default 1: rooms the shipped graph model was not trained on; it saw seeds 0, 2 and 3)."),
         variants: str = typer.Option("ablations", "--variants", help="Variants or groups (flows/variants.yaml)."),
         workers: Optional[int] = typer.Option(None, "--workers", help=WORKERS_HELP),
         in_process: bool = typer.Option(False, "--in-process", help=INPROC_HELP),

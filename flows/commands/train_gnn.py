@@ -26,6 +26,7 @@ def register(app: typer.Typer) -> None:
         threads: int = typer.Option(0, help="torch threads (0 = torch's default)."),
         processed: list[Path] = typer.Option(None, "--processed", help="Train on processed scenes instead (ours, docs/relations.md): each --root is a synthetic dataset with gt/, the --processed at the same position holds one output folder per scene (stages up to lift that are not current are run)."),
         mirror: bool = typer.Option(False, "--mirror", help="Augmentation: mirror scans in x and y (swapping left/right, front/behind); for --frame reference_view."),
+        none_ratio: float = typer.Option(2.0, "--none-ratio", help="Per training graph, at most this many 'none' pairs per annotated pair, redrawn every epoch (0 = all; the reference: --train-gap 0.2 --none-ratio 0)."),
         frame: str = typer.Option("world", "--frame", help="Geometry frame the network reads: 'world' (the paper) or 'reference_view' (boxes turned to the first camera's horizontal axes; recorded in model.json)."),
     ) -> None:
         """Train the graph network (ALGORITHMS.md §5) and export it to ONNX (opset 18)."""
@@ -45,7 +46,7 @@ def register(app: typer.Typer) -> None:
             encoder = recorded_encoder(features)
         enc = get_encoder(encoder)
         scans = _training_scans(root, processed, frame)
-        cfg = TrainConfig(epochs=epochs, seed=seed, max_rotation=max_rotation, train_gap=train_gap, geometry_frame=frame, mirror=mirror)
+        cfg = TrainConfig(epochs=epochs, seed=seed, max_rotation=max_rotation, train_gap=train_gap, geometry_frame=frame, mirror=mirror, none_ratio=none_ratio)
 
         def show(h):
             typer.echo(f"epoch {h['epoch']:3d} {h['loss_kind']:8s} loss {h['loss']:.4f}  val R@3 {h['val_r3']:.3f}  ({h['seconds']:.1f} s)")
@@ -72,7 +73,7 @@ def _training_scans(roots: list[Path], processed: list[Path] | None, frame: str)
     if processed and len(processed) != len(roots):
         raise InputError(None, f"--processed is given {len(processed)} times for {len(roots)} --root folders")
     if processed:
-        return [s for r, o in zip(roots, processed) for s in _processed_scans(r, o, frame)]
+        return [s for r, o in zip(roots, processed) for s in processed_scans(r, o, frame)]
     return [s for r in roots for s in read_dataset(r)]
 
 
@@ -83,13 +84,13 @@ def _holdout(root: Path, processed: bool, frame: str, out: Path, enc, cfg, data:
     from relags.graph.train import class_embeddings, evaluate, evaluation_graphs
     from relags.graph.vocab import predicate_embeddings
 
-    hs = _processed_scans(root, root.parent / (root.name + "_out"), frame) if processed else read_dataset(root)
+    hs = processed_scans(root, root.parent / (root.name + "_out"), frame) if processed else read_dataset(root)
     graphs = evaluation_graphs(hs, class_embeddings(hs, enc), cfg.train_gap, cfg.feature_noise, cfg.seed + 1)
     data["holdout"] = {"root": str(root), "n_scans": len(hs), "n_relations": int(sum(len(s.relations) for s in hs))}
     return evaluate(GraphModel.load(out).predict, graphs, predicate_embeddings(enc))
 
 
-def _processed_scans(root: Path, outputs: Path, frame: str) -> list:
+def processed_scans(root: Path, outputs: Path, frame: str) -> list:
     """Training graphs of every scene of a synthetic dataset, from its processed outputs."""
     from relags.config import RunConfig
     from relags.synth import synthetic as S

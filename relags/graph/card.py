@@ -17,15 +17,17 @@ def pooled(rec: dict, names, k: int) -> float:
     return num / den if den else float("nan")
 
 
-def _summary(rec: dict) -> list[str]:
+def _summary(rec: dict, frame: str = "world") -> list[str]:
     from relags.graph.vocab import GEOMETRIC_PREDICATES, VIEW_DEPENDENT_PREDICATES
+
+    seen = ("which the network reads its boxes in" if frame == "reference_view" else "which the network never sees")
 
     return [
         "",
         f"- Geometric predicates ({', '.join(GEOMETRIC_PREDICATES)}), pooled over their GT pairs: "
         f"R@3 {pooled(rec, GEOMETRIC_PREDICATES, 3):.3f}, R@5 {pooled(rec, GEOMETRIC_PREDICATES, 5):.3f}.",
         f"- Viewpoint-dependent predicates ({', '.join(VIEW_DEPENDENT_PREDICATES)}; relative to each scene's "
-        f"reference view, which the network never sees): R@3 {pooled(rec, VIEW_DEPENDENT_PREDICATES, 3):.3f}, "
+        f"reference view, {seen}): R@3 {pooled(rec, VIEW_DEPENDENT_PREDICATES, 3):.3f}, "
         f"R@5 {pooled(rec, VIEW_DEPENDENT_PREDICATES, 5):.3f}.",
     ]
 
@@ -96,18 +98,19 @@ def render_model_card(meta: dict) -> str:
         "",
         "### Validation split",
         *_table(meta["metrics"]["validation"]),
-        *_summary(meta["metrics"]["validation"]),
+        *_summary(meta["metrics"]["validation"], meta.get("geometry_frame", "world")),
     ]
     if "holdout" in meta["metrics"]:
         h = data.get("holdout", {})
         gen = f", `{h['generated_with']}`" if "generated_with" in h else ""
-        out += ["", f"### Held-out scenes (`{h.get('root', '?')}`, {h.get('n_scans', '?')} scans, generated with another seed{gen})", *_table(meta["metrics"]["holdout"]), *_summary(meta["metrics"]["holdout"])]
+        out += ["", f"### Held-out scenes (`{h.get('root', '?')}`, {h.get('n_scans', '?')} scans, generated with another seed{gen})", *_table(meta["metrics"]["holdout"]), *_summary(meta["metrics"]["holdout"], meta.get("geometry_frame", "world"))]
     out += [
         "",
         "## Checks",
-        "- `tests/graph/test_shipped.py`: on 3 of the held-out scenes (gt/3dssg copied to `tests/graph/data/synthetic_holdout`) "
-        "the shipped model must reach pooled R@3 ≥ 0.9 on the geometric predicates, and a freshly initialised network of the "
-        "same shape must stay at least 0.3 below it.",
+        "- `tests/graph/test_shipped.py`: on the graphs of 3 processed held-out scenes (seed 1, stored in "
+        "`tests/graph/data/processed_holdout`, its `make.py` regenerates them) the shipped model must reach pooled R@3 ≥ 0.9 on "
+        "the geometric predicates, and a freshly initialised network of the same shape must stay at least 0.3 below it; on "
+        "the annotated-box graphs of 3 of them (`tests/graph/data/synthetic_holdout`) the int8 copy must keep the fp32 recall.",
         "- Individual geometric predicates can be below 0.9 (see the tables: `inside` has only a handful of pairs).",
     ]
     return "\n".join(out) + "\n"

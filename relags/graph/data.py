@@ -231,6 +231,7 @@ def scan_tensors(
     noise: float = 0.6,
     n_predicates: int = len(PREDICATES_3DSSG),
     mirror: bool = False,
+    none_ratio: float = 0.0,
 ) -> GraphTensors:
     """Graph tensors of one scan.
 
@@ -238,6 +239,8 @@ def scan_tensors(
     labelled ``none``. A random yaw in [−max_rotation, max_rotation] rotates the whole scan. With
     ``mirror`` (reference-view frames, ours), the scan is also mirrored in x and in y with
     probability 1/2 each, swapping left/right and front/behind (:data:`relags.graph.frame.MIRROR_SWAPS`).
+    With ``none_ratio`` > 0, at most that many ``none`` candidate pairs per annotated pair are kept,
+    drawn at random (training only: the far pairs of a room outnumber its relations many times over).
     """
     obbs = list(scan.obbs)
     relations = scan.relations
@@ -246,9 +249,12 @@ def scan_tensors(
     if max_rotation > 0:
         obbs = rotate_obbs(obbs, float(rng.uniform(-max_rotation, max_rotation)))
     cand = candidate_edges(obbs, max_gap) if len(obbs) >= 2 else np.zeros((2, 0), np.int64)
-    pairs = {(int(a), int(b)) for a, b in cand.T}
-    pairs |= {(int(a), int(b)) for a, b, _ in relations}
-    pairs = sorted(pairs)
+    annotated = {(int(a), int(b)) for a, b, _ in relations}
+    unlabelled = sorted({(int(a), int(b)) for a, b in cand.T} - annotated)
+    if none_ratio > 0 and len(unlabelled) > none_ratio * max(len(annotated), 1):
+        keep = rng.choice(len(unlabelled), int(none_ratio * max(len(annotated), 1)), replace=False)
+        unlabelled = [unlabelled[i] for i in sorted(keep)]
+    pairs = sorted(annotated | set(unlabelled))
     edges = np.array(pairs, np.int64).reshape(-1, 2).T
     pos = np.zeros((edges.shape[1], n_predicates), bool)
     where = {p: k for k, p in enumerate(pairs)}

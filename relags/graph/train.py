@@ -53,6 +53,8 @@ class TrainConfig:
         val_fraction: fraction of scans held out for validation (at least one).
         seed: the seed.
         mirror: mirror augmentation (:func:`relags.graph.data.scan_tensors`; for reference-view frames).
+        none_ratio: per training graph, at most this many ``none`` pairs per annotated pair, redrawn
+            every epoch (0: all of them, the reference's recipe with its 0.2 gap).
         geometry_frame: the frame the scans' boxes are in, recorded in ``model.json`` so that
             inference reads boxes the same way (:mod:`relags.graph.frame`).
     """
@@ -70,6 +72,7 @@ class TrainConfig:
     seed: int = 0
     geometry_frame: str = "world"
     mirror: bool = False
+    none_ratio: float = 2.0
 
 
 @dataclass(frozen=True)
@@ -268,7 +271,7 @@ def train(scans: Sequence[ScanGraph], encoder, cfg: TrainConfig = TrainConfig(),
         losses = []
         for b in range(0, len(order), cfg.batch_scans):
             gs = [
-                scan_tensors(tr[i], class_emb, rng, max_gap=cfg.train_gap, max_rotation=cfg.max_rotation, noise=cfg.feature_noise, mirror=cfg.mirror)
+                scan_tensors(tr[i], class_emb, rng, max_gap=cfg.train_gap, max_rotation=cfg.max_rotation, noise=cfg.feature_noise, mirror=cfg.mirror, none_ratio=cfg.none_ratio)
                 for i in order[b : b + cfg.batch_scans]
             ]
             g = batch_graphs(gs)
@@ -362,7 +365,7 @@ def save_model(result: TrainResult, encoder, out: str | Path, dataset: dict, hol
         "metrics": {"validation": recall_json(result.val)},
         "int8": int8_meta(out, q, digest),
     }
-    if spec and spec != "auto":
+    if spec and spec not in ("auto", encoder.name):  # a plain registry name needs no spec
         meta["node_feature_encoder_spec"] = meta["predicate_encoder_spec"] = absolute_spec(spec)
     if holdout is not None:
         meta["metrics"]["holdout"] = recall_json(holdout)

@@ -100,12 +100,15 @@ def test_the_shipped_model_is_loaded_by_default_and_checks_the_feature_dimension
 
     if not SHIPPED_MODEL.is_file():
         pytest.skip("no shipped model yet")
+    from test_frame import camera
+
     scene, hier = planted_scene()
+    cams = [camera(0.0)]  # the shipped model reads boxes in the reference view's frame
     with pytest.raises(ModelError, match="relags train-gnn"):
-        build_scene_graph(scene, hier, lift_for(hier), GraphConfig(), minilm)
+        build_scene_graph(scene, hier, lift_for(hier), GraphConfig(), minilm, cameras=cams)
     feats = [minilm.encode(["floor", "table", "chair", "box"])[:len(s)] if len(s) == 4 else minilm.encode(["floor", "table top", "table leg", "chair", "box"]) for s in hier.sizes]
     lift = LiftResult(feats, [np.ones(len(s), np.int32) for s in hier.sizes], [np.ones(len(s), np.int32) for s in hier.sizes])
-    sg = build_scene_graph(scene, hier, lift, GraphConfig(), minilm)
+    sg = build_scene_graph(scene, hier, lift, GraphConfig(), minilm, cameras=cams)
     assert len(sg.edges) == 8 and np.stack(sg.edges.embedding.to_list()).shape == (8, 384)
 
 

@@ -1,11 +1,16 @@
 """The shipped model (relags/graph/weights) on held-out synthetic scenes it was not trained on.
 
-tests/graph/data/synthetic_holdout holds gt/3dssg of 3 of the 12 held-out scenes of MODEL_CARD.md
-(``generate_dataset(..., n_scenes=12, size="tiny", seed=1)``; training used seed 0).
+The model is trained on processed scenes (docs/relations.md): the pipeline's own clusters, boxes
+and lifted features, seeds 0, 2 and 3. Its held-out check reads the same kind of graphs of 3
+scenes of seed 1 (MODEL_CARD.md's held-out seed) from tests/graph/data/processed_holdout (its
+make.py regenerates them). The graphs of the
+paper's recipe (boxes of the annotated objects, noisy class-name features) are kept for the int8
+check: tests/graph/data/synthetic_holdout holds gt/3dssg of 3 of those scenes.
 """
 
 from pathlib import Path
 
+import pytest
 import torch
 
 from relags.graph.card import pooled
@@ -16,6 +21,10 @@ from relags.graph.train import recall_json, class_embeddings, evaluate, evaluati
 from relags.graph.vocab import GEOMETRIC_PREDICATES, predicate_embeddings
 
 HOLDOUT = Path(__file__).resolve().parent / "data" / "synthetic_holdout"
+PROCESSED = Path(__file__).resolve().parent / "data" / "processed_holdout"
+GEOMETRIC_R3_FLOOR = 0.9
+"""Pooled R@3 of the geometric predicates on the processed held-out graphs the shipped model must
+reach (MODEL_CARD.md has the measured figure)."""
 
 
 def test_the_shipped_model_and_its_card_are_in_the_package():
@@ -48,14 +57,27 @@ def test_the_int8_shipped_model_keeps_the_fp32_held_out_predicate_recall(minilm)
         assert int8[k] >= fp32[k] - 0.01, (k, fp32, int8)
 
 
-def test_shipped_model_reaches_090_r3_on_geometric_predicates_and_an_untrained_one_does_not(minilm):
-    scans = read_dataset(HOLDOUT)
+@pytest.fixture(scope="module")
+def processed_holdout():
+    """Training-style graphs of 3 held-out scenes (seed 1), read in the shipped model's frame."""
+    import importlib.util
+
+    from relags.graph.frame import model_frame
+
+    spec = importlib.util.spec_from_file_location("processed_holdout", PROCESSED / "make.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.load(model_frame(GraphModel.load().meta))
+
+
+def test_shipped_model_reaches_its_geometric_recall_on_processed_held_out_scenes_and_an_untrained_one_does_not(minilm, processed_holdout):
+    scans = processed_holdout
     assert len(scans) == 3
     graphs = evaluation_graphs(scans, class_embeddings(scans, minilm), 0.2, 0.6, seed=1)
     pe = predicate_embeddings(minilm)
     shipped = recall_json(evaluate(GraphModel.load().predict, graphs, pe))
     r3 = pooled(shipped, GEOMETRIC_PREDICATES, 3)
-    assert r3 >= 0.9, shipped["per_predicate"]
+    assert r3 >= GEOMETRIC_R3_FLOOR, shipped["per_predicate"]
     torch.manual_seed(0)
     untrained = torch_from_onnx(SHIPPED_MODEL)
     with torch.no_grad():

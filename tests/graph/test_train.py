@@ -43,6 +43,24 @@ def test_graph_tensors_label_unannotated_candidates_none_and_keep_every_annotate
     assert bg.edges.shape[1] == 2 * g.edges.shape[1] and bg.edges.max() == 2 * len(scan.labels) - 1
 
 
+def test_none_ratio_keeps_every_annotated_pair_and_at_most_that_many_none_pairs_each(fixture_scans, hash_encoder):
+    scan = read_dataset(fixture_scans[0])[1]
+    emb = class_embeddings([scan], hash_encoder)
+    full = scan_tensors(scan, emb, np.random.default_rng(0), max_gap=5.0)
+    annotated = {(a, b) for a, b, _ in scan.relations.tolist()}
+    n_none = lambda g: int(sum(1 for a, b in g.edges.T.tolist() if (a, b) not in annotated))  # noqa: E731
+    assert n_none(full) > 0.5 * len(annotated)  # a room's far pairs: there is something to thin out
+    draws = [scan_tensors(scan, emb, np.random.default_rng(s), max_gap=5.0, none_ratio=0.5) for s in range(3)]
+    for g in draws:
+        pairs = {tuple(p) for p in g.edges.T.tolist()}
+        assert annotated <= pairs and pairs <= {tuple(p) for p in full.edges.T.tolist()}
+        assert n_none(g) == int(0.5 * len(annotated))
+        for k, (a, b) in enumerate(g.edges.T.tolist()):  # labels unchanged by the thinning
+            j = [tuple(p) for p in full.edges.T.tolist()].index((a, b))
+            assert (g.positives[k] == full.positives[j]).all()
+    assert len({tuple(map(tuple, g.edges.T.tolist())) for g in draws}) > 1  # redrawn with the generator
+
+
 def test_rotation_about_the_vertical_keeps_sizes_and_heights():
     from relags.graph.geometry import OBB
 
