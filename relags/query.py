@@ -150,7 +150,7 @@ def _scene_size(hierarchy) -> int:
     return int(np.asarray(hierarchy.sizes[-1], np.int64).sum()) if len(hierarchy.sizes) else 0
 
 
-def _candidates(scores, hierarchy, top_roots, min_root_size, keep_roots, min_child_fraction) -> list[Match]:
+def _candidates(scores, hierarchy, top_roots, min_root_size, keep_roots, min_child_fraction, min_size: float = 0.0) -> list[Match]:
     L = len(scores)
     sizes = [np.asarray(s, np.int64) for s in hierarchy.sizes]
     top = np.argsort(-scores[L - 1], kind="stable")[:top_roots]
@@ -158,7 +158,7 @@ def _candidates(scores, hierarchy, top_roots, min_root_size, keep_roots, min_chi
     kids = children_index(hierarchy.parents)
     found = []
     for r in roots:
-        found += descend(L - 1, r, scores, sizes, kids, min_child_fraction)
+        found += descend(L - 1, r, scores, sizes, kids, min_child_fraction, min_size)
     matches = [Match(lv + 1, c, float(scores[lv][c])) for lv, c in found]
     return sorted(matches, key=lambda m: (-m.score, m.level, m.cluster))
 
@@ -194,10 +194,12 @@ def tree_search(
 def triplet_candidates(scores, hierarchy, cfg: QueryConfig) -> list[Match]:
     # Candidates: every cluster the descent ends at from the top `triplet_top` roots (no largest-drop
     # cut, no keep-5), clusters of <= triplet_min_size Gaussians (scaled) dropped, best `triplet_top` kept.
+    # Ours: the descent itself ignores children of <= triplet_min_size, so an object whose small part
+    # scores a little higher stays a candidate instead of being replaced by the part and dropped.
     n = _scene_size(hierarchy)
     min_root = scaled_size(cfg.min_root_size, n, cfg.size_reference)
     min_size = scaled_size(cfg.triplet_min_size, n, cfg.size_reference)
-    cands = _candidates(scores, hierarchy, cfg.triplet_top, min_root, cfg.triplet_top, cfg.min_child_fraction)
+    cands = _candidates(scores, hierarchy, cfg.triplet_top, min_root, cfg.triplet_top, cfg.min_child_fraction, min_size)
     sizes = hierarchy.sizes
     return [m for m in cands if sizes[m.level - 1][m.cluster] > min_size][: cfg.triplet_top]
 

@@ -6,7 +6,7 @@ import pytest
 from reference.query import joint_choice_ref, relation_probability_ref, tree_search_ref
 
 from relags.config import QueryConfig
-from relags.query import CANONICAL_NEGATIVES, level_scores, relation_scores, tree_search, triplet_search
+from relags.query import CANONICAL_NEGATIVES, level_scores, relation_scores, tree_search, triplet_candidates, triplet_search
 
 
 @dataclass
@@ -261,6 +261,28 @@ def test_triplet_candidates_drop_clusters_of_at_most_300_gaussians():
     assert [m.cluster for m in r.matches] == [2]
 
 
+def test_a_small_part_scoring_above_its_object_does_not_take_the_object_out_of_the_triplet_candidates():
+    # objects: table 0 (400), book 1 (400, a 100-Gaussian cover that scores a little higher), book 2 (400)
+    l3 = np.repeat(np.arange(3), 400)
+    l2 = np.r_[np.zeros(400, int), np.ones(100, int), np.full(300, 2), np.full(400, 3)]
+    h = hierarchy_from_labels(np.stack([l2, l2, l3]))
+    book, table = AX["mug"], AX["table"]
+    f3 = np.stack([unit(table), unit(book + 0.2 * AX["x"]), unit(book + 0.1 * AX["x"])])
+    f2 = np.stack([unit(table), unit(book + 0.1 * AX["screen"]), unit(book + 0.5 * AX["x"]), unit(book + 0.1 * AX["x"])])
+    on, near = unit(np.eye(4)[0]), unit(np.eye(4)[1])
+    voc = np.eye(4)[:3].astype(np.float32)
+    edges = pd.DataFrame({"level": [3, 3], "src": [1, 2], "dst": [0, 0], "embedding": [on, near]})
+    cfg = replace(QueryConfig(), size_reference=0, triplet_min_size=300)
+    cands = triplet_candidates(level_scores([f2, f2, f3], book), h, cfg)
+    # the cover (100 Gaussians) does not replace book 1: book 1 stays a candidate, whole (before, the
+    # descent ended at the cover and the size floor then dropped it: book 1 was unreachable)
+    assert {(m.level, m.cluster) for m in cands} == {(3, 0), (3, 1), (3, 2)}
+    r = triplet_search(book, on, table, [f2, f2, f3], h, edges, cfg, vocabulary=voc)
+    assert [(m.level, m.cluster) for m in r.matches] == [(3, 1)]
+    # the plain tree search still descends to the cover (no size floor there but min_root_size)
+    assert (2, 1) in {(m.level, m.cluster) for m in tree_search(book, [f2, f2, f3], h, replace(cfg, min_root_size=0)).matches}
+
+
 def test_a_subject_found_as_a_part_pairs_through_its_objects_inter_object_edge():
     # objects: 0 table (400), 1 book (400) whose cover (level-1/2 cluster 1, 300 Gaussians) scores
     # above the whole book, so the tree search ends at the cover; edges exist only at level 3
@@ -400,7 +422,7 @@ def test_relation_rank_matches_the_loop_reference_on_random_scenes(seed):
     cfg = replace(QueryConfig(), size_reference=0, min_root_size=0, triplet_min_size=0)
     r = triplet_search(subj, pred, obj, feats, h, edges, cfg, vocabulary=voc)
     s_scores, o_scores = level_scores(feats, subj), level_scores(feats, obj)
-    from relags.query import top_ancestor, triplet_candidates  # the candidate lists the search itself uses
+    from relags.query import top_ancestor  # the candidate lists are the search's own (triplet_candidates)
 
     subs = [(m.level, m.cluster, m.score) for m in triplet_candidates(s_scores, h, cfg)]
     objs = [(m.level, m.cluster, m.score) for m in triplet_candidates(o_scores, h, cfg)]
