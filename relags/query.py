@@ -29,6 +29,7 @@ from relags.query_search import (
     children_index,
     cosine,
     descend,
+    joint_score,
     largest_drop_cut,
     lerf_relevancy,
     scaled_size,
@@ -293,20 +294,6 @@ def _floored(cands: list[Match], floor: float | None) -> list[Match]:
     return kept or list(cands)
 
 
-def joint_score(log_relation: float, subject_gap: float, object_gap: float, margin: float) -> float:
-    """Log-score of a (subject, object) pair for ``triplet_rank='relation'`` (ours).
-
-    ``log_relation + (subject_gap + object_gap) / margin``. ``log_relation`` is the log of the
-    relation's probability (per-edge softmax over the predicate vocabulary), or without a
-    vocabulary the cosine over the temperature (the same softmax's unnormalised logit); the gaps
-    are the candidates' text scores minus the best candidate's (≤ 0), so a gap of one
-    ``subject_margin`` (the paper's "equally good subjects", 0.02) costs a factor e. A clearly
-    better related pair can thus take a subject the plain text ranks second, and between equally
-    related pairs the text decides.
-    """
-    return float(log_relation + (subject_gap + object_gap) / margin)
-
-
 def _choose_relation(subs, objs, edge_of, top, n_levels, cfg: QueryConfig, lerf: bool, threshold: float, probability: bool):
     floor_s, floor_o = (cfg.subject_min, cfg.object_min) if lerf else (None, None)
     subs, objs = _floored(subs, floor_s), _floored(objs, floor_o)
@@ -360,9 +347,8 @@ def triplet_search(
       probability over ``vocabulary`` when given) plus the subject's and the object's text-score
       gaps to the best candidate divided by ``subject_margin``; the best pair wins (one subject:
       a disambiguating query asks for one instance). On LERF's relevancy scale (CLIP-like
-      encoders) candidates under ``subject_min`` / ``object_min`` are left out when others pass:
-      the paper's thresholds keep their meaning there, while cosines of other encoders carry no
-      absolute scale. The mode is ``"triplet"`` when the winning relation beats chance
+      encoders) candidates under ``subject_min`` / ``object_min`` are left out when others pass
+      (cosines of other encoders carry no absolute scale). The mode is ``"triplet"`` when the winning relation beats chance
       (1 / (vocabulary + 1); ``relation_min`` for cosines), else ``"triplet_fallback"``.
 
     Without any edge between candidates: the best subject candidate.

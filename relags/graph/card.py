@@ -51,6 +51,19 @@ def _int8_line(meta: dict) -> list[str]:
     ]
 
 
+def _features_lines(meta: dict, data: dict, cfg: dict) -> list[str]:
+    """Where the training graphs' node features and boxes came from, and the frame they are read in."""
+    return [
+        *(["- Training graphs from processed scenes (docs/relations.md): nodes are the pipeline's top-level clusters, "
+           "their boxes fitted to the clusters' Gaussians and their features lifted from the views, labelled through the "
+           "ground-truth instance holding most of each cluster."] if data.get("processed") else
+          ["- Node language features in training: the class name's text embedding plus isotropic Gaussian noise "
+           f"(noise {cfg['feature_noise']}), renormalised — NOT features lifted from images."]),
+        f"- Geometry frame: `{meta.get('geometry_frame', 'world')}`"
+        + (" (boxes turned to the first camera's horizontal axes, docs/relations.md)." if meta.get("geometry_frame") == "reference_view" else "."),
+    ]
+
+
 def render_model_card(meta: dict) -> str:
     """Markdown text of the card."""
     tr = meta["training"]
@@ -76,13 +89,7 @@ def render_model_card(meta: dict) -> str:
         f"{data['n_relations']} annotated relationships; {len(tr['train_scans'])} train / {len(tr['val_scans'])} validation scans (seeded split).",
         *([f"- Generated with `{data['generated_with']}`."] if "generated_with" in data else []),
         *([f"- Command: `{data['command']}`."] if "command" in data else []),
-        *(["- Training graphs from processed scenes (docs/relations.md): nodes are the pipeline's top-level clusters, "
-           "their boxes fitted to the clusters' Gaussians and their features lifted from the views, labelled through the "
-           "ground-truth instance holding most of each cluster."] if data.get("processed") else
-          ["- Node language features in training: the class name's text embedding plus isotropic Gaussian noise "
-           f"(noise {cfg['feature_noise']}), renormalised — NOT features lifted from images."]),
-        f"- Geometry frame: `{meta.get('geometry_frame', 'world')}`"
-        + (" (boxes turned to the first camera's horizontal axes, docs/relations.md)." if meta.get("geometry_frame") == "reference_view" else "."),
+        *_features_lines(meta, data, cfg),
         "- Synthetic scenes only: it has never seen a real scan; expect a domain gap on real data.",
         "",
         "## Config",
