@@ -147,14 +147,15 @@ class QueryConfig:
     subject_min: float = F(0.55, "Minimum subject similarity for a triplet pair.")
     object_min: float = F(0.55, "Minimum object similarity for a triplet pair.")
     relation_min: float = F(0.4, "Minimum predicate–edge similarity for a triplet pair.")
-    subject_margin: float = F(0.02, "triplet_rank 'paper': return up to 3 subjects within this of the best subject score; 'relation': a text-score gap of this much costs the pair a factor e.")
+    subject_margin: float = F(0.02, "triplet_rank 'paper': return up to 3 subjects within this of the best subject score.")
     triplet_rank: str = F(
         "relation",
         "'relation' (ours, docs/evaluation.md, Queries): the one (subject, object) candidate pair of best joint score, "
-        "log relation + (subject gap + object gap) / subject_margin, the relation a probability over the predicate vocabulary "
+        "log relation + (subject gap + object gap) / text_tau, the relation a probability over the predicate vocabulary "
         "at the GNN's temperature and the gaps the text scores' distances to the best candidate; 'paper': pairs past "
         "subject_min/object_min/relation_min ranked by (subject, object, relation).",
     )
+    text_tau: float = F(0.05, "triplet_rank 'relation': a subject or object text-score gap of this much to the best candidate costs the pair a factor e (ours, chosen on tuning seeds; docs/evaluation.md, Queries).")
     relation_tau: float = F(0.07, "Temperature of the per-edge softmax over predicates (triplet_rank 'relation'; the GNN's InfoNCE temperature).")
 
 

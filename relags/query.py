@@ -302,7 +302,7 @@ def _choose_relation(subs, objs, edge_of, top, n_levels, cfg: QueryConfig, lerf:
         return [], ""
     best_s, best_o = max(m.score for m in subs), max(m.score for m in objs)
     log_rel = (lambda r: np.log(max(r, 1e-12))) if probability else (lambda r: r / cfg.relation_tau)
-    scored = [(joint_score(log_rel(p[2]), p[0].score - best_s, p[1].score - best_o, cfg.subject_margin), p) for p in pairs]
+    scored = [(joint_score(log_rel(p[2]), p[0].score - best_s, p[1].score - best_o, cfg.text_tau), p) for p in pairs]
     ranked = [p for _, p in sorted(scored, key=lambda t: (-t[0], -t[1][2], t[1][0].level, t[1][0].cluster, t[1][1].cluster))]
     mode = "triplet" if ranked[0][2] >= threshold else "triplet_fallback"
     return ranked[:1], mode
@@ -345,7 +345,7 @@ def triplet_search(
     - ``"relation"`` (ours, the default): every (subject, object) candidate pair joined by an edge
       is scored by :func:`joint_score`, the log of its relation (:func:`relation_scores`: a
       probability over ``vocabulary`` when given) plus the subject's and the object's text-score
-      gaps to the best candidate divided by ``subject_margin``; the best pair wins (one subject:
+      gaps to the best candidate divided by ``text_tau``; the best pair wins (one subject:
       a disambiguating query asks for one instance). On LERF's relevancy scale (CLIP-like
       encoders) candidates under ``subject_min`` / ``object_min`` are left out when others pass
       (cosines of other encoders carry no absolute scale). The mode is ``"triplet"`` when the winning relation beats chance

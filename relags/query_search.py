@@ -121,9 +121,8 @@ def joint_score(log_relation: float, subject_gap: float, object_gap: float, marg
     ``log_relation + (subject_gap + object_gap) / margin``. ``log_relation`` is the log of the
     relation's probability (per-edge softmax over the predicate vocabulary), or without a
     vocabulary the cosine over the temperature (the same softmax's unnormalised logit); the gaps
-    are the candidates' text scores minus the best candidate's (≤ 0), so a gap of one
-    ``subject_margin`` (the paper's "equally good subjects", 0.02) costs a factor e. A clearly
-    better related pair can thus take a subject the plain text ranks second, and between equally
-    related pairs the text decides.
+    are the candidates' text scores minus the best candidate's (≤ 0), so a gap of one ``margin``
+    (``query.text_tau``, 0.05) costs a factor e. A clearly better related pair can thus take a
+    subject the plain text ranks second, and between equally related pairs the text decides.
     """
     return float(log_relation + (subject_gap + object_gap) / margin)

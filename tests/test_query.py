@@ -389,8 +389,8 @@ def test_relation_rank_keeps_a_lone_subject_and_says_fallback_below_chance():
 
 
 def test_relation_rank_takes_the_lower_scoring_subject_when_only_it_is_related():
-    # mug 2 scores 0.1 below mug 1 but only mug 2 is ON the table: a gap of 0.1 costs e^-5, mug 1's
-    # relation (NEAR, cos(on, near) = 0) costs about e^-14
+    # mug 2 scores 0.1 below mug 1 but only mug 2 is ON the table: a gap of 0.1 costs e^-2 (text_tau
+    # 0.05), mug 1's relation (NEAR, cos(on, near) = 0) costs about e^-14
     l3 = np.repeat(np.arange(4), 400)
     h = hierarchy_from_labels(np.stack([l3, l3, l3]))
     mug2 = unit(0.9 * AX["mug"] + np.sqrt(1 - 0.81) * AX["x"])
@@ -427,7 +427,7 @@ def test_relation_rank_matches_the_loop_reference_on_random_scenes(seed):
     subs = [(m.level, m.cluster, m.score) for m in triplet_candidates(s_scores, h, cfg)]
     objs = [(m.level, m.cluster, m.score) for m in triplet_candidates(o_scores, h, cfg)]
     table = {(3, a, b): e for (a, b), e in zip(pairs, emb)}
-    ref = joint_choice_ref(subs, objs, table, top_ancestor(h.parents), 3, pred, voc, cfg.relation_tau, cfg.subject_margin)
+    ref = joint_choice_ref(subs, objs, table, top_ancestor(h.parents), 3, pred, voc, cfg.relation_tau, cfg.text_tau)
     assert ref is not None
     assert [(m.level, m.cluster) for m in r.matches] == [ref[0][:2]]
     assert [(m.level, m.cluster) for m in r.objects] == [ref[1][:2]]

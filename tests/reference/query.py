@@ -84,7 +84,7 @@ def joint_choice_ref(subjects, objects, edges, top_level, n_levels, predicate, v
     embedding}; ``top_level(level, cluster)``: the top-level ancestor. A pair is joined by its own
     edge at a common level, else by the top-level edge between the two ancestors (never when the
     ancestors are one cluster). Score: log P(predicate) (``relation_probability_ref``) plus the two
-    text-score gaps to the best candidate over ``margin``; ties go to the higher relation, then the
+    text-score gaps to the best candidate over ``margin`` (``query.text_tau``); ties go to the higher relation, then the
     lower (level, cluster) of the subject, then the lower object cluster.
     """
     import math
