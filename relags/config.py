@@ -141,6 +141,7 @@ class QueryConfig:
     min_root_size: int = F(50, "Roots of <= this many Gaussians are dropped (at the size_reference scale).")
     keep_roots: int = F(5, "Best roots kept after the size filter.")
     min_child_fraction: float = F(0.01, "Children under this fraction of the parent's size are ignored.")
+    descend_margin: float = F(0.01, "A child replaces its parent in the tree search only when it scores more than this above it (ours; the paper: 0, any higher score; docs/evaluation.md, Queries).")
     triplet_top: int = F(10, "Subject/object candidates per triplet query.")
     triplet_min_size: int = F(300, "Triplet candidates of <= this many Gaussians are dropped (at the size_reference scale).")
     size_reference: int = F(1_000_000, "Kept Gaussians of the scenes the paper's min_root_size/triplet_min_size are for; a scene of n kept Gaussians uses them × n / size_reference (ours, docs/evaluation.md, Queries); 0 = absolute sizes.")

@@ -74,12 +74,13 @@ def descend(
     kids: list[list[np.ndarray]],
     min_child_fraction: float,
     min_size: float = 0.0,
+    margin: float = 0.0,
 ) -> list[tuple[int, int]]:
     """Alg. 1 step 4 for one root, iteratively: (0-based level, id) of the clusters it ends at.
 
-    A cluster is replaced by its children that score strictly higher than it (children under
-    ``min_child_fraction`` of its size, and children of ``min_size`` Gaussians or fewer, ignored),
-    repeated down to level 0.
+    A cluster is replaced by its children that score more than ``margin`` above it (children
+    under ``min_child_fraction`` of its size, and children of ``min_size`` Gaussians or fewer,
+    ignored), repeated down to level 0.
     """
     out, stack = [], [(level, cluster)]
     while stack:
@@ -89,7 +90,7 @@ def descend(
             continue
         ch = kids[lv - 1][c] if c < len(kids[lv - 1]) else np.zeros(0, np.int64)
         ch = ch[(sizes[lv - 1][ch] >= min_child_fraction * sizes[lv][c]) & (sizes[lv - 1][ch] > min_size)]
-        better = ch[scores[lv - 1][ch] > scores[lv][c]]
+        better = ch[scores[lv - 1][ch] > scores[lv][c] + margin]
         if better.size == 0:
             out.append((lv, c))
         else:

@@ -75,6 +75,23 @@ def test_a_part_query_returns_the_part_when_the_part_scores_higher_than_its_obje
     np.testing.assert_array_equal(r2.gaussians, np.arange(100))
 
 
+def test_a_part_within_the_descend_margin_of_its_object_does_not_replace_it():
+    # a trash can (300 Gaussians) whose 40-Gaussian rim scores 0.005 above the can: the can is returned
+    l3 = np.r_[np.zeros(300, int), np.ones(300, int)]
+    l2 = np.r_[np.zeros(40, int), np.ones(260, int), np.full(300, 2)]
+    h = hierarchy_from_labels(np.stack([l2, l2, l3]))
+    can, other = AX["mug"], AX["table"]
+    c3 = float(unit(can + 0.30 * AX["x"]) @ can)
+    rim = unit(can + 0.28 * AX["x"])  # cos with the query just above the can's
+    assert 0 < float(rim @ can) - c3 < 0.01
+    f3 = np.stack([unit(can + 0.30 * AX["x"]), unit(other)])
+    f2 = np.stack([rim, unit(can + AX["x"]), unit(other)])
+    cfg = replace(QueryConfig(), size_reference=0, min_root_size=0)
+    assert [(m.level, m.cluster) for m in tree_search(can, [f2, f2, f3], h, cfg).matches] == [(3, 0)]
+    # the paper's rule (any higher score) descends to the rim
+    assert [(m.level, m.cluster) for m in tree_search(can, [f2, f2, f3], h, replace(cfg, descend_margin=0.0)).matches] == [(2, 0)]
+
+
 def test_the_search_descends_more_than_one_level():
     h = laptop_scene()
     k, lap, mug = AX["keyboard"], AX["laptop"], AX["mug"]
@@ -162,7 +179,7 @@ def test_tree_search_matches_the_recursive_reference_on_random_hierarchies(seed)
     r = tree_search(text, feats, h, cfg)
     ref, gauss = tree_search_ref(
         text, feats, h.labels, h.parents, h.sizes,
-        cfg.top_roots, cfg.min_root_size, cfg.keep_roots, cfg.min_child_fraction,
+        cfg.top_roots, cfg.min_root_size, cfg.keep_roots, cfg.min_child_fraction, cfg.descend_margin,
     )  # fmt: skip
     assert [(m.level, m.cluster) for m in r.matches] == [(lv, c) for lv, c, _ in ref]
     np.testing.assert_allclose([m.score for m in r.matches], [s for _, _, s in ref], rtol=1e-5, atol=1e-6)

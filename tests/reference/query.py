@@ -15,7 +15,7 @@ def cos(a, b):
 
 
 def tree_search_ref(
-    text, features, labels, parents, sizes, top_roots=10, min_root_size=50, keep_roots=5, min_frac=0.01
+    text, features, labels, parents, sizes, top_roots=10, min_root_size=50, keep_roots=5, min_frac=0.01, margin=0.0
 ):
     L = len(features)
     score = [[cos(f, text) for f in feats] for feats in features]
@@ -29,7 +29,7 @@ def tree_search_ref(
         better = [
             k
             for k in children(lv, c)
-            if sizes[lv - 1][k] >= min_frac * sizes[lv][c] and score[lv - 1][k] > score[lv][c]
+            if sizes[lv - 1][k] >= min_frac * sizes[lv][c] and score[lv - 1][k] > score[lv][c] + margin
         ]
         if not better:
             return [(lv, c)]
