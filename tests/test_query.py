@@ -439,12 +439,11 @@ def test_relation_rank_matches_the_loop_reference_on_random_scenes(seed):
     cfg = replace(QueryConfig(), size_reference=0, min_root_size=0, triplet_min_size=0)
     r = triplet_search(subj, pred, obj, feats, h, edges, cfg, vocabulary=voc)
     s_scores, o_scores = level_scores(feats, subj), level_scores(feats, obj)
-    from relags.query import top_ancestor  # the candidate lists are the search's own (triplet_candidates)
-
+    # the candidate lists are the search's own (triplet_candidates); the choice among them is the reference's
     subs = [(m.level, m.cluster, m.score) for m in triplet_candidates(s_scores, h, cfg)]
     objs = [(m.level, m.cluster, m.score) for m in triplet_candidates(o_scores, h, cfg)]
     table = {(3, a, b): e for (a, b), e in zip(pairs, emb)}
-    ref = joint_choice_ref(subs, objs, table, top_ancestor(h.parents), 3, pred, voc, cfg.relation_tau, cfg.text_tau)
+    ref = joint_choice_ref(subs, objs, table, h.parents, 3, pred, voc, cfg.relation_tau, cfg.text_tau)
     assert ref is not None
     assert [(m.level, m.cluster) for m in r.matches] == [ref[0][:2]]
     assert [(m.level, m.cluster) for m in r.objects] == [ref[1][:2]]

@@ -77,17 +77,22 @@ def relation_probability_ref(edge_embedding, predicate, vocabulary, tau):
     return math.exp(logits[0] - m) / den
 
 
-def joint_choice_ref(subjects, objects, edges, top_level, n_levels, predicate, vocabulary, tau, margin):
+def joint_choice_ref(subjects, objects, edges, parents, n_levels, predicate, vocabulary, tau, margin):
     """The (subject, object) pair ``triplet_rank='relation'`` picks, by a plain loop over every pair.
 
     ``subjects`` / ``objects``: lists of (level, cluster, score); ``edges``: {(level, src, dst):
-    embedding}; ``top_level(level, cluster)``: the top-level ancestor. A pair is joined by its own
+    embedding}; ``parents``: per level below the top, each cluster's parent. A pair is joined by its own
     edge at a common level, else by the top-level edge between the two ancestors (never when the
     ancestors are one cluster). Score: log P(predicate) (``relation_probability_ref``) plus the two
     text-score gaps to the best candidate over ``margin`` (``query.text_tau``); ties go to the higher relation, then the
     lower (level, cluster) of the subject, then the lower object cluster.
     """
     import math
+
+    def top_level(level, cluster):  # follow the parents up to the top level
+        for lv in range(level - 1, n_levels - 1):
+            cluster = int(parents[lv][cluster])
+        return cluster
 
     best_s = max(s[2] for s in subjects)
     best_o = max(o[2] for o in objects)

@@ -4,10 +4,10 @@
 
 Three tiny synthetic scenes of seed 1 (MODEL_CARD.md's held-out seed; the model was trained on
 seeds 0, 2 and 3) go through load → prune → hierarchy → lift with the default config; each scene's
-training-style graph (``relags.graph.processed.processed_scan``: top-level clusters, their boxes
-and lifted features, relations through the majority ground-truth instance) is written in the world
-frame with the scene's reference-view yaw, so a model of either frame can read it
-(:func:`load`). Regenerate after a change to any stage up to lift.
+training-style graph (``flows.commands.train_gnn.processed_scans``, what ``relags train-gnn
+--processed`` trains on: top-level clusters, their boxes and lifted features, relations through the
+majority ground-truth instance) is written in the world frame with the scene's reference-view yaw,
+so a model of either frame can read it (:func:`load`). Regenerate after a change to any stage up to lift.
 """
 
 from __future__ import annotations
@@ -40,27 +40,23 @@ def load(frame: str) -> list:
 
 
 def main() -> None:
-    from relags.config import RunConfig
+    from flows.commands.train_gnn import processed_scans
     from relags.graph.frame import frame_yaw
-    from relags.graph.processed import processed_scan
-    from relags.pipeline import make_context, run_stage
+    from relags.io import read_cameras
     from relags.synth import synthetic as S
 
-    stages = ("load", "prune", "hierarchy", "lift")
     with tempfile.TemporaryDirectory() as tmp:
-        root = S.generate_dataset(Path(tmp) / "data", n_scenes=3, size="tiny", seed=1)
-        for ref in S.list_scenes(root):
-            ctx = make_context(S.load_inputs(ref), RunConfig(), Path(tmp) / "out" / ref.name, stages=stages)
-            for name in stages:
-                run_stage(ctx, name)
-            g = processed_scan(f"seed1:{ref.name}", root / ref.name / "gt", ctx, "world")
+        root = S.generate_dataset(Path(tmp) / "seed1", n_scenes=3, size="tiny", seed=1)
+        graphs = processed_scans(root, Path(tmp) / "out", "world")
+        for ref, g in zip(S.list_scenes(root), graphs):
             np.savez_compressed(
                 HERE / f"{ref.name}.npz",
                 center=np.stack([o.center for o in g.obbs]), R=np.stack([o.R for o in g.obbs]),
                 half=np.stack([o.half_extents for o in g.obbs]), object_ids=g.object_ids,
                 relations=g.relations, features=g.features.astype(np.float32),
             )  # fmt: skip
-            meta = {"name": g.name, "labels": list(g.labels), "reference_yaw": frame_yaw("reference_view", ctx.cameras())}
+            yaw = frame_yaw("reference_view", read_cameras(S.load_inputs(ref).cameras))
+            meta = {"name": g.name, "labels": list(g.labels), "reference_yaw": yaw}
             (HERE / f"{ref.name}.json").write_text(json.dumps(meta, indent=1) + "\n")
             print(ref.name, len(g.labels), "clusters,", len(g.relations), "relations", file=sys.stderr)
 
