@@ -135,7 +135,12 @@ def region_grow(indptr, nbr, hop, adj, sizes, thres):  # pragma: no cover - comp
 def merge_small(region, n_regions, indptr, nbr, hop, adj, sizes, max_prims, min_gauss):  # pragma: no cover
     """Merge small regions (≤ max_prims primitives and < min_gauss Gaussians), repeatedly, into the
     region of the non-pending one-hop neighbour primitive of largest summed adjacency (ties: the
-    lowest primitive id). Regions that cannot be merged stay as they are.
+    one whose region has fewer Gaussians, then the lowest primitive id). Regions that cannot be
+    merged stay as they are.
+
+    Ties are what a fragment never labelled in any view meets (adjacency 0 to every neighbour):
+    the hidden back or rim of a clock, the underside of a box. It joins the smaller neighbouring
+    region, the object it belongs to, rather than the wall or table it touches.
 
     Returns:
         (P,) int64 regions renumbered 0..M−1 in order of their original index, and M.
@@ -183,8 +188,12 @@ def merge_small(region, n_regions, indptr, nbr, hop, adj, sizes, max_prims, min_
             best = -1
             for t in range(nt):
                 q = touched[t]
-                if best < 0 or score[q] > score[best] or (score[q] == score[best] and q < best):
+                if best < 0 or score[q] > score[best]:
                     best = q
+                elif score[q] == score[best]:
+                    gq, gb = gsize[region[q]], gsize[region[best]]
+                    if gq < gb or (gq == gb and q < best):
+                        best = q
             target = region[best]
             for m in range(mptr[g], mptr[g + 1]):
                 region[order[m]] = target

@@ -17,7 +17,7 @@ from typing import Sequence
 import numpy as np
 
 from relags.config import HierarchyConfig, RenderConfig
-from relags.errors import FeatureError
+from relags.errors import ConfigError, FeatureError
 from relags.hierarchy.mask_labels import assign_labels_idx, label_map, random_codes
 from relags.scene import Camera, GaussianScene, ViewLanguage
 
@@ -139,6 +139,35 @@ def _check_view(view: ViewLanguage, cam: Camera, vi: int) -> None:
         raise FeatureError(view.name, f"view {vi} is named {view.name!r} but camera {vi} is {cam.name!r}")
 
 
+def dominant_trace(res, labels: np.ndarray, codes: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The trace over each Gaussian's DOMINANT pixels (``hierarchy.trace`` 'dominant').
+
+    trace[s, g] = Σ over the pixels where g has the largest w of w·codes[labels[s, pixel]]. A small
+    object's splats spread past its outline onto the wall behind it: summed over every pixel they
+    touch (the paper's rule), the wall's mask outweighs the object's and a clock takes the wall's
+    label. Over its dominant pixels only it takes its own; a Gaussian dominant nowhere (hidden)
+    takes none.
+
+    Returns:
+        (S, n, Dc) float32 traces and (n,) bool "dominant in at least one pixel".
+    """
+    did = np.asarray(res.dominant_id).ravel()
+    dw = np.asarray(res.dominant_weight).ravel().astype(np.float64)
+    ok = did >= 0
+    g, w = did[ok].astype(np.int64), dw[ok]
+    tr = np.zeros((labels.shape[0], n, codes.shape[1]), np.float32)
+    for s in range(labels.shape[0]):
+        lab = labels[s].ravel()[ok]
+        valid = lab >= 0
+        gs, ws, ls = g[valid], w[valid], lab[valid].astype(np.int64)
+        key, inv = np.unique(gs * codes.shape[0] + ls, return_inverse=True)
+        wsum = np.bincount(inv, weights=ws, minlength=key.size)
+        np.add.at(tr[s], key // codes.shape[0], (wsum[:, None] * codes[key % codes.shape[0]]).astype(np.float32))
+    front = np.zeros(n, bool)
+    front[g] = True
+    return tr, front
+
+
 def trace_views(
     scene: GaussianScene,
     cameras: Sequence[Camera],
@@ -165,9 +194,12 @@ def trace_views(
     from relags.render import rasterize
 
     render_cfg = render_cfg or RenderConfig()
+    if cfg.trace not in ("dominant", "sum"):
+        raise ConfigError(None, f"hierarchy.trace must be 'dominant' or 'sum', got {cfg.trace!r}")
     if len(views) != len(cameras):
         raise FeatureError(None, f"{len(views)} language-feature views for {len(cameras)} cameras")
     extra = votes is not None and (cfg.zero_scale != 1.0 or cfg.reweight_tau != cfg.merge_tau)
+    dom = cfg.trace == "dominant"
     n_lv = len(SAM_LEVELS)
     idx: list[list[np.ndarray]] = [[] for _ in range(n_lv)]
     lab: list[list[np.ndarray]] = [[] for _ in range(n_lv)]
@@ -178,19 +210,28 @@ def trace_views(
         _check_view(view, cam, vi)
         vm = _view_maps(view, vi, cfg, extra)
         res = rasterize(
-            scene, cam, color=False, max_weight=True, trace=(vm.labels, vm.codes),
+            scene, cam, color=False, max_weight=True, dominant=dom, trace=(vm.labels, vm.codes),
             device=render_cfg.device, near=render_cfg.near,
         )
-        reached = np.flatnonzero(np.asarray(res.trace_count) > 0).astype(np.int32)
+        trace, vote_trace, reached = res.trace, res.trace, np.flatnonzero(np.asarray(res.trace_count) > 0).astype(np.int32)
+        if dom:
+            trace, front = dominant_trace(res, vm.labels, vm.codes, scene.n)
+            # the reweighting's votes (§3b) keep the summed trace for hidden Gaussians: the hidden
+            # contact faces of two touching objects then still vote them apart in the KNN distances
+            vote_trace = [np.where(front[:, None], trace[j], res.trace[j]) if j in (0, n_lv) else None
+                          for j in range(res.trace.shape[0])]
+            reached_front = reached[front[reached]]
         for li in range(n_lv):
-            sel, lv = labelled_gaussians(res.trace[li], vm.level_codes[li], reached, cfg.merge_tau)
+            sel, lv = labelled_gaussians(trace[li], vm.level_codes[li], reached_front if dom else reached, cfg.merge_tau)
             idx[li].append(sel)
             lab[li].append(compact_labels(lv))
             n_masks[li].append(vm.n_masks[li])
             if li == 0 and votes is not None and not extra:
+                if dom:
+                    sel, lv = labelled_gaussians(vote_trace[0], vm.level_codes[0], reached, cfg.merge_tau)
                 votes.add_labelled(sel, lv, res.depth)
         if extra:
-            sel, lv = labelled_gaussians(res.trace[n_lv], vm.level_codes[0], reached, cfg.reweight_tau)
+            sel, lv = labelled_gaussians(vote_trace[n_lv], vm.level_codes[0], reached, cfg.reweight_tau)
             votes.add_labelled(sel, lv, res.depth)
         visible.append(np.packbits(np.asarray(res.max_weight) > visible_weight))
         names.append(view.name or cam.name)

@@ -99,6 +99,36 @@ def test_small_region_merging_matches_the_reference(seed, thres, min_gauss):
     np.testing.assert_array_equal(fast, ref)
 
 
+@pytest.mark.parametrize("seed", [0, 1])
+def test_small_region_merging_matches_the_reference_when_fragments_were_never_labelled(seed):
+    # Zero adjacency for every pair of a third of the primitives (never co-observed): all their
+    # neighbours tie and the region size decides.
+    g, sizes, adj, hop1, hop2, adj_d = _grow_inputs(seed)
+    blind = np.random.default_rng(seed).random(g.n) < 0.33
+    e_src = np.repeat(np.arange(g.n), np.diff(g.indptr))
+    adj = np.where(blind[e_src] | blind[g.nbr], 0.0, adj)
+    adj_d = {(int(e_src[e]), int(g.nbr[e])): float(adj[e]) for e in range(adj.size)}
+    region, m = merge_kernels.region_grow(g.indptr, g.nbr, g.hop, adj, sizes.astype(np.float64), 0.9)
+    fast, mf = merge_kernels.merge_small(region.copy(), m, g.indptr, g.nbr, g.hop, adj, sizes, 2, 30)
+    ref, mr = merge_small_loop(region.tolist(), hop1, adj_d, sizes.tolist(), 2, 30)
+    assert mf == mr and mf < m
+    np.testing.assert_array_equal(fast, ref)
+
+
+def test_a_never_labelled_fragment_joins_the_smaller_of_the_regions_it_touches():
+    # Primitive 2 (5 Gaussians, adjacency 0 to both) touches the wall 0 (900) and the clock 1 (60).
+    indptr = np.array([0, 1, 2, 4])
+    nbr = np.array([2, 2, 0, 1])
+    hop = np.ones(4, np.int8)
+    adj = np.zeros(4)
+    sizes = np.array([900, 60, 5])
+    out, m = merge_kernels.merge_small(np.array([0, 1, 2]), 3, indptr, nbr, hop, adj, sizes, 2, 20)
+    assert m == 2 and out.tolist() == [0, 1, 1]
+    # with any adjacency the score decides, as before
+    out, _ = merge_kernels.merge_small(np.array([0, 1, 2]), 3, indptr, nbr, hop, np.array([0.1, 0.0, 0.1, 0.0]), sizes, 2, 20)
+    assert out.tolist() == [0, 1, 0]
+
+
 def test_small_regions_without_a_non_pending_neighbour_stay_their_own_clusters():
     # Three primitives: 0 and 1 adjacent and both tiny; 2 isolated and tiny. Nothing can merge.
     indptr = np.array([0, 1, 2, 2])

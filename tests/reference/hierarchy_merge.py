@@ -89,7 +89,8 @@ def region_grow_loop(hop1, hop2, adj, sizes, thres):
 
 def merge_small_loop(region, hop1, adj, sizes, max_prims, min_gauss):
     """Pending regions merge, repeatedly and in index order, into the non-pending neighbour primitive
-    of largest summed adjacency (ties: lowest id); ids are then compacted in order."""
+    of largest summed adjacency (ties: the one whose region has fewer Gaussians, then the lowest
+    id); ids are then compacted in order."""
     region = list(region)
     n_regions = max(region) + 1
     members = {g: [s for s in range(len(region)) if region[s] == g] for g in range(n_regions)}
@@ -110,7 +111,7 @@ def merge_small_loop(region, hop1, adj, sizes, max_prims, min_gauss):
                     score[q] = score.get(q, 0.0) + adj.get((s, q), 0.0)
             if not score:
                 continue
-            best = min(score, key=lambda q: (-score[q], q))
+            best = min(score, key=lambda q: (-score[q], sum(sizes[s] for s in members[region[q]]), q))
             target = region[best]
             for s in members[g]:
                 region[s] = target
@@ -134,3 +135,23 @@ def best_match_iou_loop(gt, pred):
             best = max(best, len(a & b) / len(a | b))
         out.append(best)
     return np.array(out)
+
+
+def dominant_trace_loop(dominant_id, dominant_weight, labels, codes, n):
+    """hierarchy.trace 'dominant' pixel by pixel: each pixel adds w·codes[label] to its dominant
+    Gaussian only, and counts one pixel for it. Returns (S, n, Dc) float64 traces and (n,) counts."""
+    S = labels.shape[0]
+    tr = np.zeros((S, n, codes.shape[1]))
+    count = np.zeros(n, np.int64)
+    H, W = dominant_id.shape
+    for y in range(H):
+        for x in range(W):
+            g = int(dominant_id[y, x])
+            if g < 0:
+                continue
+            count[g] += 1
+            for s in range(S):
+                lab = int(labels[s, y, x])
+                if lab >= 0:
+                    tr[s, g] += float(dominant_weight[y, x]) * codes[lab].astype(np.float64)
+    return tr, count
