@@ -66,7 +66,7 @@ class HierarchyConfig:
     sh_viewpoint: tuple[float, float, float] = F((0.0, -1.0, 3.5), "Point from which SH colours are evaluated.")
     thres_connect: tuple[float, float, float] = F((0.9, 0.7, 0.7), "Region-growing thresholds of levels 1..3 (§3d).")
     merge_tau: float = F(0.85, "Cosine above which a traced Gaussian takes a mask label when merging.")
-    trace: str = F("dominant", "How a Gaussian's mask label is traced in a view: 'dominant' (Σ w·code over the pixels where it has the largest weight; ours) or 'sum' (over every pixel it touches, the paper's eq. 3–4, which gives small objects the label of the wall their splats spread onto and hidden Gaussians their occluder's).")
+    trace: str = F("dominant", "How a Gaussian takes a mask label in a view: 'dominant' (ours: Σ w·code over the pixels where it has the largest weight; a Gaussian seen in no pixel takes none) or 'sum' (over every pixel it touches, the paper's eq. 3–4, which gives a small object's splats the wall's label where they spread onto it, and hidden Gaussians their occluder's). docs/hierarchy.md.")
     adj_knn: int = F(8, "Neighbours of Gaussian centres that define primitive adjacency.")
     adj_hops: int = F(2, "Primitive neighbours up to this many hops take part in region growing.")
     small_max_primitives: int = F(2, "At the last level, regions of <= this many primitives ...")

@@ -210,28 +210,23 @@ def trace_views(
         _check_view(view, cam, vi)
         vm = _view_maps(view, vi, cfg, extra)
         res = rasterize(
-            scene, cam, color=False, max_weight=True, dominant=dom, trace=(vm.labels, vm.codes),
+            scene, cam, color=False, max_weight=True, dominant=dom, trace=None if dom else (vm.labels, vm.codes),
             device=render_cfg.device, near=render_cfg.near,
         )
-        trace, vote_trace, reached = res.trace, res.trace, np.flatnonzero(np.asarray(res.trace_count) > 0).astype(np.int32)
-        if dom:
+        if dom:  # only the Gaussians seen in some pixel of the view take a label
             trace, front = dominant_trace(res, vm.labels, vm.codes, scene.n)
-            # the reweighting's votes (§3b) keep the summed trace for hidden Gaussians: the hidden
-            # contact faces of two touching objects then still vote them apart in the KNN distances
-            vote_trace = [np.where(front[:, None], trace[j], res.trace[j]) if j in (0, n_lv) else None
-                          for j in range(res.trace.shape[0])]
-            reached_front = reached[front[reached]]
+            reached = np.flatnonzero(front).astype(np.int32)
+        else:
+            trace, reached = res.trace, np.flatnonzero(np.asarray(res.trace_count) > 0).astype(np.int32)
         for li in range(n_lv):
-            sel, lv = labelled_gaussians(trace[li], vm.level_codes[li], reached_front if dom else reached, cfg.merge_tau)
+            sel, lv = labelled_gaussians(trace[li], vm.level_codes[li], reached, cfg.merge_tau)
             idx[li].append(sel)
             lab[li].append(compact_labels(lv))
             n_masks[li].append(vm.n_masks[li])
             if li == 0 and votes is not None and not extra:
-                if dom:
-                    sel, lv = labelled_gaussians(vote_trace[0], vm.level_codes[0], reached, cfg.merge_tau)
                 votes.add_labelled(sel, lv, res.depth)
         if extra:
-            sel, lv = labelled_gaussians(vote_trace[n_lv], vm.level_codes[0], reached, cfg.reweight_tau)
+            sel, lv = labelled_gaussians(trace[n_lv], vm.level_codes[0], reached, cfg.reweight_tau)
             votes.add_labelled(sel, lv, res.depth)
         visible.append(np.packbits(np.asarray(res.max_weight) > visible_weight))
         names.append(view.name or cam.name)

@@ -123,14 +123,18 @@ def touching():
     return scene, box, face, cams, cf, pf, keep
 
 
-def test_touching_boxes_are_kept_apart_by_their_masks(touching):
+@pytest.mark.parametrize("trace,floor", [("sum", 0.97), ("dominant", 0.8)])
+def test_touching_boxes_are_kept_apart_by_their_masks(touching, trace, floor):
+    # The price of the dominant trace (docs/hierarchy.md): the boxes' contact faces are seen by no
+    # view, so nothing labels them and the reweighting has no votes there; with colours this close
+    # the superpoints straddle the contact and 17 % of one box goes with the other (sum: < 3 %).
     scene, box, face, cams, cf, pf, keep = touching
-    h = build_hierarchy(scene, cams, planted_views(scene, cams, box, face, cf, pf), HierarchyConfig(), keep=keep)
+    h = build_hierarchy(scene, cams, planted_views(scene, cams, box, face, cf, pf), HierarchyConfig(trace=trace), keep=keep)
     top = h.labels[2]
     big = np.flatnonzero(h.sizes[2] >= 100)
     assert big.size == 2
     purity = [np.bincount(box[top == c], minlength=2).max() / (top == c).sum() for c in big]
-    assert min(purity) > 0.97
+    assert min(purity) > floor
 
 
 def test_touching_boxes_under_one_large_mask_merge_at_the_top_level_only(touching):

@@ -63,9 +63,11 @@ def test_tiny_synthetic_scene_gives_a_valid_hierarchy_whose_top_level_finds_the_
     assert objects > 0.4
     p2, p3 = best_match_iou(parts, h.labels[1]).mean(), best_match_iou(parts, h.labels[2]).mean()
     assert p2 > 0.3 and p2 > p3
-    # Clusters seen in some view carry unit features.
+    # Clusters seen in some view carry unit features. Under hierarchy.trace=dominant a fragment no
+    # view shows in front (a box's underside) takes no label and stays featureless: many small
+    # clusters (55 % of them seen here), few Gaussians (measured 2-4 % unseen on small rooms).
     seen = lift.n_views[2] > 0
-    assert seen.mean() > 0.8
+    assert seen[h.labels[2][kept]].mean() > 0.9
     np.testing.assert_allclose(np.linalg.norm(lift.features[2][seen], axis=1), 1, atol=1e-5)
 
 
