@@ -196,7 +196,13 @@ def test_training_graphs_from_a_processed_scene_are_the_graph_stages_boxes_and_f
     top = np.asarray(hier.labels)[-1]
     m = len(hier.sizes[-1])
     assert len(sg.obbs) == m and sg.features.shape == lift.features[-1].shape
-    np.testing.assert_allclose(np.linalg.norm(sg.features, axis=1), 1.0, atol=1e-5)
+    # the lifted features as they are: unit rows, and zero rows for the clusters no view labels
+    # (hierarchy.trace=dominant: a fragment never seen in front, docs/hierarchy.md)
+    np.testing.assert_allclose(sg.features, lift.features[-1], atol=1e-6)
+    seen = np.asarray(lift.n_views[-1]) > 0
+    assert seen.any()
+    np.testing.assert_allclose(np.linalg.norm(sg.features[seen], axis=1), 1.0, atol=1e-5)
+    assert not sg.features[~seen].any()
     boxes = rotate_obbs(cluster_boxes(np.asarray(ctx.scene().means, np.float64), top, m), reference_yaw(ctx.cameras()))
     for a, b in zip(sg.obbs, boxes):
         np.testing.assert_allclose(a.center, b.center, atol=1e-9)

@@ -168,6 +168,21 @@ def dominant_trace(res, labels: np.ndarray, codes: np.ndarray, n: int) -> tuple[
     return tr, front
 
 
+def _traced_pass(scene, cam, vm: _ViewMaps, cfg: HierarchyConfig, render_cfg: RenderConfig):
+    """One view's rasterisation: (result, (S, N, Dc) traces, sorted int32 Gaussians that may take a label)."""
+    from relags.render import rasterize
+
+    dom = cfg.trace == "dominant"
+    res = rasterize(
+        scene, cam, color=False, max_weight=True, dominant=dom, trace=None if dom else (vm.labels, vm.codes),
+        device=render_cfg.device, near=render_cfg.near,
+    )
+    if dom:  # only the Gaussians seen in some pixel of the view take a label
+        trace, front = dominant_trace(res, vm.labels, vm.codes, scene.n)
+        return res, trace, np.flatnonzero(front).astype(np.int32)
+    return res, res.trace, np.flatnonzero(np.asarray(res.trace_count) > 0).astype(np.int32)
+
+
 def trace_views(
     scene: GaussianScene,
     cameras: Sequence[Camera],
@@ -191,15 +206,12 @@ def trace_views(
     Returns:
         The :class:`ViewLabels` cache.
     """
-    from relags.render import rasterize
-
     render_cfg = render_cfg or RenderConfig()
     if cfg.trace not in ("dominant", "sum"):
         raise ConfigError(None, f"hierarchy.trace must be 'dominant' or 'sum', got {cfg.trace!r}")
     if len(views) != len(cameras):
         raise FeatureError(None, f"{len(views)} language-feature views for {len(cameras)} cameras")
     extra = votes is not None and (cfg.zero_scale != 1.0 or cfg.reweight_tau != cfg.merge_tau)
-    dom = cfg.trace == "dominant"
     n_lv = len(SAM_LEVELS)
     idx: list[list[np.ndarray]] = [[] for _ in range(n_lv)]
     lab: list[list[np.ndarray]] = [[] for _ in range(n_lv)]
@@ -209,15 +221,7 @@ def trace_views(
         view, cam = views[vi], cameras[vi]
         _check_view(view, cam, vi)
         vm = _view_maps(view, vi, cfg, extra)
-        res = rasterize(
-            scene, cam, color=False, max_weight=True, dominant=dom, trace=None if dom else (vm.labels, vm.codes),
-            device=render_cfg.device, near=render_cfg.near,
-        )
-        if dom:  # only the Gaussians seen in some pixel of the view take a label
-            trace, front = dominant_trace(res, vm.labels, vm.codes, scene.n)
-            reached = np.flatnonzero(front).astype(np.int32)
-        else:
-            trace, reached = res.trace, np.flatnonzero(np.asarray(res.trace_count) > 0).astype(np.int32)
+        res, trace, reached = _traced_pass(scene, cam, vm, cfg, render_cfg)
         for li in range(n_lv):
             sel, lv = labelled_gaussians(trace[li], vm.level_codes[li], reached, cfg.merge_tau)
             idx[li].append(sel)
