@@ -112,6 +112,13 @@ def bench_scene(scene_dir: Path, n_views: int | None) -> dict:
         rasterize(sub, cams[v], color=False, max_weight=True)
     bare = (time.perf_counter() - t) / k
     traced = next(r["seconds"] for r in st.rows if r["step"] == "trace_pass") / n_views
+    # hierarchy.trace: the default ('dominant', ours) against the paper's summed trace, same k views
+    per_trace = {}
+    for mode in ("sum", cfg.trace):
+        c = HierarchyConfig(trace=mode)
+        t = time.perf_counter()
+        trace_views(sub, cams[:k], _Subset(views, k), c, None, EdgeVotes(graph), lcfg.visible_weight)
+        per_trace[mode] = (time.perf_counter() - t) / k
     total = sum(r["seconds"] for r in st.rows if r["step"] != "load")
     quality = {}
     if (scene_dir / "gt" / "instances.npy").exists():
@@ -135,6 +142,8 @@ def bench_scene(scene_dir: Path, n_views: int | None) -> dict:
         "traced_pass_s_per_view": round(traced, 4),
         "traced_over_bare": round(traced / bare, 2),
         "six_bare_passes_over_one_traced": round(6 * bare / traced, 2),
+        "traced_pass_s_per_view_by_trace": {m: round(v, 4) for m, v in per_trace.items()},
+        f"trace_{cfg.trace}_over_sum": round(per_trace[cfg.trace] / per_trace["sum"], 2),
         "mean_best_match_iou_per_level": quality,
     }
 
