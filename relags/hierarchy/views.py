@@ -2,7 +2,9 @@
 
 One pass per view traces the random mask codes of all three SAM levels at once (plus, when the
 reweighting's background scale or threshold differs, level s again with the scaled background),
-the per-Gaussian max weight and the centre depths. From it come the §3b edge votes (accumulated
+the per-Gaussian max weight and the centre depths. With ``hierarchy.trace='dominant'`` (the
+default, docs/hierarchy.md) the pass returns the per-pixel dominant Gaussian instead of the trace,
+and the codes are summed over each Gaussian's dominant pixels (:func:`dominant_trace`). From it come the §3b edge votes (accumulated
 on the fly), the per-Gaussian mask labels of every level (kept as sparse (index, label) lists)
 and the visibility bits ROFA needs (§4). Nothing per pixel and no masks × Gaussians matrix is
 kept.

@@ -60,9 +60,9 @@ def test_dominant_trace_matches_the_pixel_loop(wall_and_plate):
 def test_the_summed_trace_gives_the_plate_the_walls_label_and_the_dominant_one_does_not(wall_and_plate):
     scene, box, cams, views, ids = wall_and_plate
     plate = box == 1
-    shares = {}
+    shares, caches = {}, {}
     for mode in ("sum", "dominant"):
-        cache = trace_views(scene, cams, views, HierarchyConfig(trace=mode))
+        cache = caches[mode] = trace_views(scene, cams, views, HierarchyConfig(trace=mode))
         own = wall = 0.0
         for v in range(len(cams)):
             lab = cache.labels(2, v)
@@ -76,8 +76,8 @@ def test_the_summed_trace_gives_the_plate_the_walls_label_and_the_dominant_one_d
         seen = np.zeros(scene.n, bool)
         d = rasterize(scene, cam, color=False, dominant=True).dominant_id
         seen[d[d >= 0]] = True
-        lab = trace_views(scene, [cam], [views[v]], HierarchyConfig()).labels(2, 0)
-        assert not (lab[~seen] >= 0).any()
+        for li in range(3):
+            assert not (caches["dominant"].labels(li, v)[~seen] >= 0).any()
 
 
 def test_the_dominant_trace_keeps_the_plate_apart_from_the_wall_where_the_summed_one_merges_them(wall_and_plate):
