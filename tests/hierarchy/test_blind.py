@@ -1,0 +1,107 @@
+"""Top-level clusters no view labels (an object's hidden back) join the labelled cluster that holds
+most of their KNN edges (else of their nearest Gaussians) (``hierarchy.blind_share``): hand-built graphs, random graphs against the
+loop reference, and a plate in front of a wall whose back no view shows."""
+
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from reference.hierarchy_blind import join_blind_loop  # noqa: E402
+
+from relags.config import HierarchyConfig  # noqa: E402
+from relags.hierarchy import build_hierarchy  # noqa: E402
+from relags.hierarchy.blind import join_blind, labelled_anywhere  # noqa: E402
+from relags.hierarchy.knn import KnnGraph, knn_points  # noqa: E402
+from relags.references.scenes import SH_C0, boxes_scene, langsplat_view, look_at, masks_from_ids, unit  # noqa: E402
+from relags.render import rasterize  # noqa: E402
+from relags.scene import Camera  # noqa: E402
+
+
+def test_a_hidden_back_joins_its_object_and_a_fragment_behind_it_follows():
+    # on a line: 0 wall (x 0-3), 1 clock front (x 10-11), 2 clock back, no label (x 12-13),
+    # 3 a rim behind the back (x 14); the KNN graph has 2 neighbours each
+    x = np.array([0, 1, 2, 3, 10, 11, 12, 13, 14], float)[:, None]
+    top = np.array([0, 0, 0, 0, 1, 1, 2, 2, 3])
+    seen = np.array([1, 1, 1, 1, 1, 1, 0, 0, 0], bool)
+    out, n = join_blind(top, knn_points(x, 2), x, seen, 0.7)
+    np.testing.assert_array_equal(out, [0, 0, 0, 0, 1, 1, 1, 1, 1])
+    assert n == 2
+
+
+def test_a_blind_clump_between_two_surfaces_stays_apart_and_share_zero_is_off():
+    # cluster 2 (two floaters) lies between the wall (0) at x = 0 and the floor (1) at x = 10
+    x = np.array([[0, 0], [0, 1], [10, 0], [10, 1], [4, 0], [6, 1]], float)
+    top = np.array([0, 0, 1, 1, 2, 2])
+    seen = np.array([1, 1, 1, 1, 0, 0], bool)
+    out, n = join_blind(top, knn_points(x, 2), x, seen, 0.7)
+    np.testing.assert_array_equal(out, top)
+    assert n == 0
+    out, n = join_blind(top, knn_points(x, 2), x, seen, 0.5)
+    np.testing.assert_array_equal(out, [0, 0, 1, 1, 0, 0])  # 2 votes each: the tie goes to the lowest id
+    out, n = join_blind(top, knn_points(x, 2), x, seen, 0.0)
+    assert n == 0 and np.array_equal(out, top)
+
+
+@pytest.mark.parametrize("seed", range(25))
+def test_join_blind_matches_the_loop_reference(seed):
+    rng = np.random.default_rng(seed)
+    n, k, m = int(rng.integers(5, 80)), int(rng.integers(1, 6)), int(rng.integers(1, 12))
+    top = np.concatenate([np.arange(m), rng.integers(0, m, n - m)]) if n >= m else np.arange(n)
+    m = int(top.max()) + 1
+    pts = rng.normal(size=(n, 4))
+    index = np.where(rng.random((n, k)) < 0.3, rng.integers(0, n, (n, k)), -1).astype(np.int32)
+    graph = KnnGraph(index, np.zeros(index.shape, np.float32))
+    seen_c = rng.random(m) < 0.6
+    labelled = seen_c[top] & (rng.random(n) < 0.7)
+    share = float(rng.choice([0.0, 0.3, 0.5, 0.7, 1.0]))
+    got, gn = join_blind(top, graph, pts, labelled, share)
+    ref, rn = join_blind_loop(top, index, pts, labelled, share)
+    np.testing.assert_array_equal(got, ref)
+    assert gn == rn
+
+
+def test_labelled_anywhere():
+    out = labelled_anywhere(6, [np.array([0, 2], np.int32), np.array([], np.int32), np.array([2, 5], np.int32)])
+    np.testing.assert_array_equal(out, [1, 0, 1, 0, 0, 1])
+
+
+@pytest.fixture(scope="module")
+def plate_on_wall():
+    """A 3 × 2 m wall and a 40 × 10 × 40 cm plate 10 cm in front of it, its back a darker shade of
+    its blue, three frontal views: no view shows the back, masks from the rendered ids (one per
+    object). The shade makes the back superpoints of their own, as a picture's back is."""
+    scene, box, _ = boxes_scene(
+        [(0, 0, 0), (0, -0.2, 0)], [(3.0, 0.1, 2.0), (0.4, 0.1, 0.4)], [(0.8, 0.8, 0.8), (0.2, 0.2, 0.9)],
+        spacing=0.06, scale=0.03,
+    )
+    back = (box == 1) & (scene.means[:, 1] > -0.16)
+    sh = scene.sh.copy()
+    sh[back] = ((np.array([0.4, 0.3, 0.7]) - 0.5) / SH_C0)[None, None, :]
+    scene = replace(scene, sh=sh)
+    K = np.array([[60, 0, 40], [0, 60, 30], [0, 0, 1.0]])
+    cams = [Camera(look_at((dx, -4.0, 0.0), (0, 0, 0)), K, 80, 60, name=f"v{i}") for i, dx in enumerate((-0.3, 0.0, 0.3))]
+    views = []
+    for cam in cams:
+        m, present = masks_from_ids(rasterize(scene, cam, color=False, dominant=True).dominant_id, box)
+        f = unit(np.eye(4)[present])
+        views.append(langsplat_view([m, m, m, m], [f, f, f, f], cam.name))
+    return scene, box, back, cams, views
+
+
+def test_the_plates_unseen_back_joins_the_plate(plate_on_wall):
+    scene, box, back, cams, views = plate_on_wall
+    plate = box == 1
+    share = {}
+    for s in (0.0, 0.7):
+        h = build_hierarchy(scene, cams, views, HierarchyConfig(blind_share=s))
+        top = h.labels[2]
+        main = np.bincount(top[plate]).argmax()
+        seen = labelled_anywhere(scene.n, h.view_labels.idx[2])
+        share[s] = (np.mean(top[plate] == main), np.mean(plate[top == main]), seen[back].any())
+    assert not share[0.0][2]  # no view labels the back
+    assert share[0.0][0] < 0.8, share  # off: the back stays a cluster of its own
+    assert share[0.7][0] == 1.0 and share[0.7][1] == 1.0, share
