@@ -71,7 +71,7 @@ class HierarchyConfig:
     adj_hops: int = F(2, "Primitive neighbours up to this many hops take part in region growing.")
     small_max_primitives: int = F(2, "At the last level, regions of <= this many primitives ...")
     small_min_gaussians: int = F(20, "... and fewer than this many Gaussians are merged into a neighbour.")
-    blind_share: float = F(0.7, "A top-level cluster no view labels (an object's hidden back or rim) joins the labelled cluster receiving at least this share of its KNN edges to labelled clusters (ours, docs/hierarchy.md); <= 0 turns it off.")
+    blind_share: float = F(0.6, "A top-level cluster no view labels (an object's hidden back or rim) joins the labelled cluster receiving at least this share of its KNN edges to labelled clusters (ours, docs/hierarchy.md); <= 0 turns it off.")
     seed: int = F(0, "Seed of the random mask codes.")
 
 

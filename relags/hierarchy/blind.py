@@ -8,10 +8,11 @@ object then misses them (a picture's IoU loses its back), and the ScanNet protoc
 class they do not have.
 
 Such a *blind* cluster joins the top-level cluster that receives at least ``share`` of its
-hierarchy KNN edges (position and colour, §3a) leading out of the blind clusters. A fragment of
-an object lies against that object's own surface, in position and colour (on the tuning rooms
-0.75–1.00 of its edges); a clump of floaters sits between walls, floor and furniture and spreads
-its edges (mostly ≤ 0.64), so it stays apart, featureless, and no query returns it.
+hierarchy KNN edges (position and colour, §3a) leading out of the blind clusters (default 0.6,
+``hierarchy.blind_share``). A fragment of an object lies against that object's own surface, in
+position and colour (on the tuning rooms 0.75–1.00 of its edges); a clump of floaters sits
+between walls, floor and furniture and spreads its edges (on the tuning rooms mostly 0.2–0.55;
+a few next to one wall join it), so it stays apart, featureless, and no query returns it.
 """
 
 from __future__ import annotations
@@ -50,7 +51,7 @@ def _votes(cur, blind_g, src_e, dst_e, points, k: int, m: int) -> tuple[np.ndarr
 
 def join_blind(
     top: Int[np.ndarray, "N"], graph: KnnGraph, points: Float[np.ndarray, "N D"], labelled: Bool[np.ndarray, "N"],
-    share: float = 0.7,
+    share: float = 0.6,
 ) -> tuple[np.ndarray, int]:
     """Merge blind top-level clusters into the cluster that receives ≥ ``share`` of their votes.
 

@@ -96,7 +96,8 @@ def test_the_plates_unseen_back_joins_the_plate(plate_on_wall):
     scene, box, back, cams, views = plate_on_wall
     plate = box == 1
     share = {}
-    for s in (0.0, 0.7):
+    on = HierarchyConfig().blind_share
+    for s in (0.0, on):
         h = build_hierarchy(scene, cams, views, HierarchyConfig(blind_share=s))
         top = h.labels[2]
         main = np.bincount(top[plate]).argmax()
@@ -104,4 +105,4 @@ def test_the_plates_unseen_back_joins_the_plate(plate_on_wall):
         share[s] = (np.mean(top[plate] == main), np.mean(plate[top == main]), seen[back].any())
     assert not share[0.0][2]  # no view labels the back
     assert share[0.0][0] < 0.8, share  # off: the back stays a cluster of its own
-    assert share[0.7][0] == 1.0 and share[0.7][1] == 1.0, share
+    assert share[on][0] == 1.0 and share[on][1] == 1.0, share
