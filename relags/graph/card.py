@@ -59,6 +59,8 @@ def _features_lines(meta: dict, data: dict, cfg: dict) -> list[str]:
            "ground-truth instance holding most of each cluster."] if data.get("processed") else
           ["- Node language features in training: the class name's text embedding plus isotropic Gaussian noise "
            f"(noise {cfg['feature_noise']}), renormalised — NOT features lifted from images."]),
+        *([f"- Hierarchy of those scenes: " + ", ".join(f"`hierarchy.{k}={v}`" for k, v in data["hierarchy"].items())
+           + " (docs/hierarchy.md); a model trained on other clusters meets a domain gap."] if data.get("hierarchy") else []),
         f"- Geometry frame: `{meta.get('geometry_frame', 'world')}`"
         + (" (boxes turned to the first camera's horizontal axes, docs/relations.md)." if meta.get("geometry_frame") == "reference_view" else "."),
     ]

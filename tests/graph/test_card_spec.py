@@ -1,4 +1,5 @@
-"""The model card names the encoder spec that ``relags train-gnn`` recorded (``encoder.predicate=auto`` loads it)."""
+"""The model card names the encoder spec that ``relags train-gnn`` recorded (``encoder.predicate=auto`` loads it)
+and the hierarchy rules its processed training scenes were built with."""
 
 import json
 
@@ -11,3 +12,17 @@ def test_the_card_names_a_recorded_encoder_spec_and_only_then():
     assert "Encoder spec" not in render_model_card(meta)  # the shipped MiniLM model records none
     meta["predicate_encoder_spec"] = "open_clip:ViT-B-16:/m/open_clip_pytorch_model.bin"
     assert "- Encoder spec (loaded by `encoder.predicate=auto`): `open_clip:ViT-B-16:/m/open_clip_pytorch_model.bin`." in render_model_card(meta)
+
+
+def test_the_card_names_the_hierarchy_rules_of_its_processed_training_scenes():
+    from flows.commands.train_gnn import _hierarchy_rules
+    from relags.config import RunConfig
+
+    meta = json.loads(SHIPPED_MODEL.with_suffix(".json").read_text())
+    meta["training"]["data"].pop("hierarchy", None)
+    assert "Hierarchy of those scenes" not in render_model_card(meta)
+    rules = _hierarchy_rules()
+    assert rules == {"trace": RunConfig().hierarchy.trace, "blind_share": RunConfig().hierarchy.blind_share}
+    meta["training"]["data"]["hierarchy"] = rules
+    line = f"- Hierarchy of those scenes: `hierarchy.trace={rules['trace']}`, `hierarchy.blind_share={rules['blind_share']}`"
+    assert line in render_model_card(meta)
