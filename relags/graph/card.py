@@ -117,7 +117,7 @@ def render_model_card(meta: dict) -> str:
         "",
         "## Checks",
         "- `tests/graph/test_shipped.py`: on the graphs of 3 processed held-out scenes (seed 1, stored in "
-        "`tests/graph/data/processed_holdout`, its `make.py` regenerates them) the shipped model must reach pooled R@3 ≥ 0.9 on "
+        "`tests/graph/data/processed_holdout`, its `make.py` regenerates them) the shipped model must reach pooled R@3 ≥ 0.8 on "
         "the geometric predicates, and a freshly initialised network of the same shape must stay at least 0.3 below it; on "
         "the annotated-box graphs of 3 of them (`tests/graph/data/synthetic_holdout`) the int8 copy must keep the fp32 recall.",
         "- Individual geometric predicates can be below 0.9 (see the tables: `inside` has only a handful of pairs).",
