@@ -23,7 +23,7 @@ from relags import artifacts as A
 from relags.config import config_hash
 from relags.context import StageContext
 from relags.errors import InputError
-from relags.frames import clusters_frame, gaussians_frame, merge_boxes
+from relags.frames import clusters_frame, gaussians_frame, graph_from_frames, merge_boxes
 
 log = logging.getLogger(__name__)
 
@@ -210,11 +210,15 @@ def _run_graph(ctx: StageView) -> dict[str, pd.DataFrame]:
         images = ImageViews(folder, cams) if folder is not None and Path(folder).is_dir() else None  # else rendered RGB
         extra = {"cameras": cams, "images": images, "llm_cfg": ctx.cfg.llm}
     sg = build_scene_graph(ctx.scene(), ctx.hierarchy(), ctx.lift(), ctx.cfg.graph, ctx.encoder("predicate"), **extra)
-    ctx.memo["graph"] = sg
     clusters = ctx.frame("clusters").drop(columns=["obb_center", "obb_axes", "obb_half_extents"], errors="ignore")
     if len(sg.boxes):  # keyed (level, cluster_id) with the three obb_* columns; levels without boxes stay empty
         clusters = merge_boxes(clusters, sg.boxes)
-    return {"clusters": clusters, "edges": sg.edges}
+    edges = sg.edges.copy()
+    edges["embedding"] = [np.asarray(e, np.float32) for e in edges["embedding"]]
+    # Later stages read the graph as it is stored (float32 boxes and embeddings), in this process or
+    # another: an evaluation must not depend on whether the graph stage ran just before it.
+    ctx.memo["graph"] = graph_from_frames(edges, clusters)
+    return {"clusters": clusters, "edges": edges}
 
 
 LLM_KEY_FIELDS = ("base_url", "model", "k_p", "min_mask_fraction")

@@ -54,7 +54,7 @@ def register(app: typer.Typer) -> None:
         res = train(scans, enc, cfg, progress=show)
         data = {"dataset": dataset, "root": ", ".join(map(str, root)), "n_scans": len(scans), "n_objects": int(sum(len(s.labels) for s in scans)), "n_relations": int(sum(len(s.relations) for s in scans)), "processed": bool(processed)}
         if processed:  # the clusters the graphs were built from depend on these (docs/hierarchy.md)
-            data["hierarchy"] = _hierarchy_rules()
+            data["hierarchy"] = hierarchy_rules()
         holdout = None
         if holdout_root is not None:
             save_model(res, enc, out, data, spec=encoder)  # export first, then evaluate the exported ONNX
@@ -92,7 +92,7 @@ def _holdout(root: Path, processed: bool, frame: str, out: Path, enc, cfg, data:
     return evaluate(GraphModel.load(out).predict, graphs, predicate_embeddings(enc))
 
 
-def _hierarchy_rules() -> dict:
+def hierarchy_rules() -> dict:
     """The default config's hierarchy rules that decide which clusters processed scenes have."""
     from relags.config import RunConfig
 

@@ -79,12 +79,12 @@ def join_blind(
         return top.copy(), 0
     k = int(graph.index.shape[1])
     points = np.asarray(points, np.float64)
-    src_e = np.repeat(np.arange(top.size, dtype=np.int64), k)
-    dst_e = np.asarray(graph.index, np.int64).ravel()
-    ok = np.asarray(graph.valid).ravel() & (dst_e >= 0)
-    src_e, dst_e = src_e[ok], dst_e[ok]
     region = np.arange(m, dtype=np.int64)  # current region of each original cluster
     seen = np.bincount(top[np.asarray(labelled, bool)], minlength=m) > 0
+    rows = np.flatnonzero(~seen[top])  # only edges out of blind clusters can vote; that set only shrinks
+    src_e, dst_e = np.repeat(rows, k), np.asarray(graph.index, np.int64)[rows].ravel()
+    ok = np.asarray(graph.valid)[rows].ravel() & (dst_e >= 0)
+    src_e, dst_e = src_e[ok], dst_e[ok]
     merged = 0
     while True:
         cur = region[top]

@@ -15,13 +15,13 @@ def test_the_card_names_a_recorded_encoder_spec_and_only_then():
 
 
 def test_the_card_names_the_hierarchy_rules_of_its_processed_training_scenes():
-    from flows.commands.train_gnn import _hierarchy_rules
+    from flows.commands.train_gnn import hierarchy_rules
     from relags.config import RunConfig
 
     meta = json.loads(SHIPPED_MODEL.with_suffix(".json").read_text())
     meta["training"]["data"].pop("hierarchy", None)
     assert "Hierarchy of those scenes" not in render_model_card(meta)
-    rules = _hierarchy_rules()
+    rules = hierarchy_rules()
     assert rules == {"trace": RunConfig().hierarchy.trace, "blind_share": RunConfig().hierarchy.blind_share}
     meta["training"]["data"]["hierarchy"] = rules
     line = f"- Hierarchy of those scenes: `hierarchy.trace={rules['trace']}`, `hierarchy.blind_share={rules['blind_share']}`"
