@@ -101,11 +101,9 @@ def bench_scene(scene_dir: Path, n_views: int | None) -> dict:
     nbr = knn_points(sub.means, cfg.adj_knn).index
     levels, _ = st.run("merge", lambda: merge_levels(sp, nbr, cache, cfg.thres_connect))
     from relags.hierarchy import Hierarchy
-    from relags.hierarchy.blind import join_blind, labelled_anywhere
+    from relags.hierarchy.blind import join_blind_top
 
-    pts6 = np.concatenate([sub.means.astype(np.float64), cfg.knn_color_weight * rgb.astype(np.float64)], axis=1)
-    seen = labelled_anywhere(sub.n, cache.idx[cache.n_levels - 1])
-    levels[-1], _ = st.run("blind_join", lambda: join_blind(levels[-1], graph, pts6, seen, cfg.blind_share))
+    levels[-1], _ = st.run("blind_join", lambda: join_blind_top(levels[-1], sub.means, rgb, graph, cache.idx[-1], cfg))
 
     h = Hierarchy.from_levels(levels, scene.n, pr.kept, view_labels=cache)
     st.run("lift_rofa", lambda: aggregate_features(scene, cams, views, h, lcfg))

@@ -213,12 +213,10 @@ def _run_graph(ctx: StageView) -> dict[str, pd.DataFrame]:
     clusters = ctx.frame("clusters").drop(columns=["obb_center", "obb_axes", "obb_half_extents"], errors="ignore")
     if len(sg.boxes):  # keyed (level, cluster_id) with the three obb_* columns; levels without boxes stay empty
         clusters = merge_boxes(clusters, sg.boxes)
-    edges = sg.edges.copy()
-    edges["embedding"] = [np.asarray(e, np.float32) for e in edges["embedding"]]
-    # Later stages read the graph as it is stored (float32 boxes and embeddings), in this process or
-    # another: an evaluation must not depend on whether the graph stage ran just before it.
-    ctx.memo["graph"] = graph_from_frames(edges, clusters)
-    return {"clusters": clusters, "edges": edges}
+    # Later stages read the graph as it is stored (float32 boxes; the edges are float32 already), in
+    # this process or another: an evaluation must not depend on whether the graph stage ran just before it.
+    ctx.memo["graph"] = graph_from_frames(sg.edges, clusters)
+    return {"clusters": clusters, "edges": sg.edges}
 
 
 LLM_KEY_FIELDS = ("base_url", "model", "k_p", "min_mask_fraction")

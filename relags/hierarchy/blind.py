@@ -21,7 +21,8 @@ import numpy as np
 from jaxtyping import Bool, Float, Int
 from scipy.spatial import cKDTree
 
-from relags.hierarchy.knn import KnnGraph
+from relags.config import HierarchyConfig
+from relags.hierarchy.knn import KnnGraph, knn_space
 
 
 def labelled_anywhere(n: int, idx_per_view) -> Bool[np.ndarray, "N"]:
@@ -109,3 +110,11 @@ def join_blind(
     alive[region] = True
     newid = np.cumsum(alive) - 1
     return newid[region[top]], merged
+
+
+def join_blind_top(top, means, rgb, graph: KnnGraph, top_idx_per_view, cfg: HierarchyConfig) -> tuple[np.ndarray, int]:
+    """The last level with its blind clusters joined, and their count: :func:`join_blind` over the
+    hierarchy's KNN graph and space (``means``, ``rgb``), a Gaussian counting as labelled when one
+    of ``top_idx_per_view`` (the last level's labelled Gaussians per view) holds it."""
+    seen = labelled_anywhere(len(top), top_idx_per_view)
+    return join_blind(top, graph, knn_space(means, rgb, cfg.knn_color_weight), seen, cfg.blind_share)

@@ -13,7 +13,7 @@ import numpy as np
 
 from relags.config import HierarchyConfig, LiftConfig, RenderConfig
 from relags.errors import InputError
-from relags.hierarchy.blind import join_blind, labelled_anywhere
+from relags.hierarchy.blind import join_blind_top
 from relags.hierarchy.features import splat_normals, view_colors
 from relags.hierarchy.knn import KnnGraph, knn_graph_6d, knn_points
 from relags.hierarchy.merge import merge_levels
@@ -153,7 +153,7 @@ def build_hierarchy(
     t0 = time.perf_counter()
     gauss_nbr = knn_points(sub.means, cfg.adj_knn).index
     levels, _ = merge_levels(sp, gauss_nbr, cache, cfg.thres_connect, cfg.small_max_primitives, cfg.small_min_gaussians)
-    levels[-1], n_joined = _join_blind_top(levels[-1], sub, rgb, graph, cache, cfg)
+    levels[-1], n_joined = join_blind_top(levels[-1], sub.means, rgb, graph, cache.idx[-1], cfg)
     t["merge"] = time.perf_counter() - t0
 
     sp_full = np.full(n_in, -1, np.int32)
@@ -162,13 +162,6 @@ def build_hierarchy(
     secs = {k: round(v, 2) for k, v in t.items()}
     log.info("hierarchy: %s clusters per level (%d blind joined), %s", [int(s.size) for s in h.sizes], n_joined, secs)
     return h
-
-
-def _join_blind_top(top, sub: GaussianScene, rgb, graph: KnnGraph, cache: ViewLabels, cfg: HierarchyConfig):
-    """The last level with its blind clusters joined (:mod:`relags.hierarchy.blind`), and their count."""
-    seen = labelled_anywhere(sub.n, cache.idx[cache.n_levels - 1])
-    pts6 = np.concatenate([sub.means.astype(np.float64), cfg.knn_color_weight * rgb.astype(np.float64)], axis=1)
-    return join_blind(top, graph, pts6, seen, cfg.blind_share)
 
 
 def compute_superpoints(sub: GaussianScene, rgb, normals, graph: KnnGraph, d2, cfg: HierarchyConfig) -> np.ndarray:

@@ -124,6 +124,11 @@ def _knn_deduplicated(uniq: np.ndarray, inv: np.ndarray, cnt: np.ndarray, kq: in
     return idx, dist
 
 
+def knn_space(means: Float[np.ndarray, "N 3"], rgb: Float[np.ndarray, "N 3"], color_weight: float) -> Float[np.ndarray, "N 6"]:
+    """(N, 6) float64 coordinates of the hierarchy's KNN graph: [x, y, z, w·r, w·g, w·b]."""
+    return np.concatenate([means.astype(np.float64), color_weight * rgb.astype(np.float64)], axis=1)
+
+
 def knn_graph_6d(
     means: Float[np.ndarray, "N 3"], rgb: Float[np.ndarray, "N 3"], k: int = 10, color_weight: float = 0.3,
     radius: float = 2.0,
@@ -140,8 +145,7 @@ def knn_graph_6d(
     Returns:
         (N, k) neighbours and SQUARED 6-D distances, −1 padded.
     """
-    pts = np.concatenate([means.astype(np.float64), color_weight * rgb.astype(np.float64)], axis=1)
-    return knn_points(pts, k, radius)
+    return knn_points(knn_space(means, rgb, color_weight), k, radius)
 
 
 def edge_list(graph: KnnGraph) -> Int[np.ndarray, "2 E"]:
