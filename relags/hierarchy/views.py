@@ -16,6 +16,7 @@ import logging
 from dataclasses import dataclass
 from typing import Sequence
 
+import numba as nb
 import numpy as np
 
 from relags.config import HierarchyConfig, RenderConfig
@@ -141,6 +142,39 @@ def _check_view(view: ViewLanguage, cam: Camera, vi: int) -> None:
         raise FeatureError(view.name, f"view {vi} is named {view.name!r} but camera {vi} is {cam.name!r}")
 
 
+@nb.njit(cache=True)
+def _dominant_accumulate(did, dw, labels, codes, n):  # pragma: no cover - compiled
+    """Per level s: trace[s, g] = Σ over the pixels p dominated by g of dw[p]·codes[labels[s, p]]
+    (float64 sums in pixel order, stored as float32), and which Gaussians dominate some pixel."""
+    n_lv, dc, n_pix = labels.shape[0], codes.shape[1], did.size
+    slot = np.full(n, -1, np.int64)
+    who = np.empty(n_pix, np.int64)
+    m = 0
+    for p in range(n_pix):
+        g = did[p]
+        if g >= 0 and slot[g] < 0:
+            slot[g] = m
+            who[m] = g
+            m += 1
+    tr = np.zeros((n_lv, n, dc), np.float32)
+    acc = np.zeros((m, dc), np.float64)
+    for s in range(n_lv):
+        acc[:, :] = 0.0
+        for p in range(n_pix):
+            g = did[p]
+            lab = labels[s, p]
+            if g < 0 or lab < 0:
+                continue
+            k = slot[g]
+            w = dw[p]
+            for d in range(dc):
+                acc[k, d] += w * codes[lab, d]
+        for k in range(m):
+            for d in range(dc):
+                tr[s, who[k], d] = acc[k, d]
+    return tr, slot >= 0
+
+
 def dominant_trace(res, labels: np.ndarray, codes: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     """The trace over each Gaussian's DOMINANT pixels (``hierarchy.trace`` 'dominant').
 
@@ -148,26 +182,16 @@ def dominant_trace(res, labels: np.ndarray, codes: np.ndarray, n: int) -> tuple[
     object's splats spread past its outline onto the wall behind it: summed over every pixel they
     touch (the paper's rule), the wall's mask outweighs the object's and a clock takes the wall's
     label. Over its dominant pixels only it takes its own; a Gaussian dominant nowhere (hidden)
-    takes none.
+    takes none. One pass over the pixels per level (a numba kernel; the pixel loop
+    ``tests/reference/hierarchy_merge.py::dominant_trace_loop`` is its reference).
 
     Returns:
         (S, n, Dc) float32 traces and (n,) bool "dominant in at least one pixel".
     """
-    did = np.asarray(res.dominant_id).ravel()
-    dw = np.asarray(res.dominant_weight).ravel().astype(np.float64)
-    ok = did >= 0
-    g, w = did[ok].astype(np.int64), dw[ok]
-    tr = np.zeros((labels.shape[0], n, codes.shape[1]), np.float32)
-    for s in range(labels.shape[0]):
-        lab = labels[s].ravel()[ok]
-        valid = lab >= 0
-        gs, ws, ls = g[valid], w[valid], lab[valid].astype(np.int64)
-        key, inv = np.unique(gs * codes.shape[0] + ls, return_inverse=True)
-        wsum = np.bincount(inv, weights=ws, minlength=key.size)
-        np.add.at(tr[s], key // codes.shape[0], (wsum[:, None] * codes[key % codes.shape[0]]).astype(np.float32))
-    front = np.zeros(n, bool)
-    front[g] = True
-    return tr, front
+    did = np.ascontiguousarray(np.asarray(res.dominant_id).ravel(), np.int64)
+    dw = np.ascontiguousarray(np.asarray(res.dominant_weight).ravel(), np.float64)
+    lab = np.ascontiguousarray(np.asarray(labels).reshape(labels.shape[0], -1), np.int64)
+    return _dominant_accumulate(did, dw, lab, np.ascontiguousarray(codes, np.float64), int(n))
 
 
 def _traced_pass(scene, cam, vm: _ViewMaps, cfg: HierarchyConfig, render_cfg: RenderConfig):
