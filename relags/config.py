@@ -83,6 +83,7 @@ class LiftConfig:
     tau_lang: float = F(3.0, "ROFA z-score threshold: keep views with s_i > mean − tau_lang·std.")
     visible_weight: float = F(1e-4, "A Gaussian is visible in a view when its max weight there is > this.")
     ratio_min: float = F(0.3, "Cluster × mask ratios below this are set to 0.")
+    view_weight: str = F("labelled", "A view feature's weight: 'labelled' (ours, docs/hierarchy.md: the cluster's members that the view labels / members) or 'visible' (the paper's: visible members / members).")
 
 
 @dataclass(frozen=True)

@@ -2,7 +2,8 @@
 
 Per level l and view m the cluster × mask ratio R (fraction of a cluster's labelled members that
 carry a mask; background dropped; entries < ratio_min set to 0) is kept sparse, together with the
-view's feature rows it touches; a view feature is f_m = normalise(R·F) × (visible members /
+view's feature rows it touches; a view feature is f_m = normalise(R·F) × (labelled members /
+members) (``lift.view_weight='labelled'``, ours; the paper's 'visible' uses visible members /
 members). ROFA scores each of a cluster's view features by its mean cosine to the others and keeps
 those with s_i > μ − τ·σ (σ unbiased; σ = 0 keeps all; one view is kept as is); the feature is the
 normalised mean of the kept ones. The 'mean' baseline (THGS) is normalise(Σ f_m).
@@ -60,7 +61,7 @@ class ViewRecord:
         clusters: (n,) int64 clusters that get a feature from this view.
         R: (n, K') CSR ratios over the K' masks used.
         F: (K', D) float32 feature rows of those masks.
-        scale: (n,) float64 visible-members fraction.
+        scale: (n,) float64 share of members that scales the view (visible or labelled ones, ``lift.view_weight``).
     """
 
     clusters: np.ndarray
@@ -76,7 +77,7 @@ class ViewRecord:
 
 def view_record(
     idx: Int[np.ndarray, "n"], lab: Int[np.ndarray, "n"], clusters: Int[np.ndarray, "N"], members, visible_count,
-    F: Float[np.ndarray, "K D"], ratio_min: float = 0.3,
+    F: Float[np.ndarray, "K D"], ratio_min: float = 0.3, weight: str = "visible",
 ) -> ViewRecord | None:
     """One view's :class:`ViewRecord` at one level, or None when it gives no cluster a feature.
 
@@ -86,7 +87,11 @@ def view_record(
         visible_count: (M,) visible members per cluster in this view.
         F: (K, D) the level's mask features.
         ratio_min: ratios below this are dropped.
+        weight: the share of members that scales the view's feature: 'visible' (the paper's) or
+            'labelled' (the members this view labels at this level).
     """
+    if weight not in ("visible", "labelled"):
+        raise InputError(None, f"lift.view_weight must be 'visible' or 'labelled', got {weight!r}")
     if idx.size == 0 or F.shape[0] == 0:
         return None
     k = F.shape[0]
@@ -109,7 +114,10 @@ def view_record(
         R, ucl = R[good], ucl[good]
         if ucl.size == 0:
             return None
-    scale = visible_count[ucl] / members[ucl]
+    if weight == "labelled":
+        scale = labelled[ucl] / members[ucl]
+    else:
+        scale = visible_count[ucl] / members[ucl]
     return ViewRecord(ucl, R.tocsr(), Fu, scale.astype(np.float64))
 
 
@@ -228,7 +236,7 @@ def aggregate_features(
             _, F = view.level(SAM_LEVELS[li])
             vcount = np.bincount(cl[li][vis], minlength=members[li].size).astype(np.float64)
             idx, lab = cache.labelled(li, v)
-            rec = view_record(idx, lab, cl[li], members[li], vcount, F, cfg.ratio_min)
+            rec = view_record(idx, lab, cl[li], members[li], vcount, F, cfg.ratio_min, cfg.view_weight)
             if rec is not None:
                 records[li].append(rec)
     dim = dim or 0

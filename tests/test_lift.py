@@ -19,8 +19,8 @@ from relags.hierarchy import Hierarchy, build_hierarchy  # noqa: E402
 from relags.lift import ViewRecord, aggregate_features, rofa, view_record  # noqa: E402
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_view_features_match_the_per_cluster_loop(seed):
+@pytest.mark.parametrize("seed,weight", [(0, "visible"), (1, "visible"), (2, "labelled"), (3, "labelled")])
+def test_view_features_match_the_per_cluster_loop(seed, weight):
     rng = np.random.default_rng(seed)
     n, m, k, d = 300, 12, 7, 5
     clusters = rng.integers(0, m, n)
@@ -30,8 +30,8 @@ def test_view_features_match_the_per_cluster_loop(seed):
     members = np.bincount(clusters, minlength=m).astype(np.float64)
     vcount = np.bincount(clusters[visible], minlength=m).astype(np.float64)
     idx = np.flatnonzero(labels >= 0)
-    rec = view_record(idx, labels[idx], clusters, members, vcount, F, 0.3)
-    ref = view_features_loop(clusters, labels, visible, F, 0.3)
+    rec = view_record(idx, labels[idx], clusters, members, vcount, F, 0.3, weight)
+    ref = view_features_loop(clusters, labels, visible, F, 0.3, weight)
     assert rec is not None and sorted(rec.clusters.tolist()) == sorted(ref)
     for c, f in zip(rec.clusters, rec.features()):
         np.testing.assert_allclose(f, ref[int(c)], rtol=1e-6, atol=1e-9)
@@ -45,6 +45,26 @@ def test_a_ratio_below_the_threshold_is_dropped_and_the_visible_fraction_scales(
     rec = view_record(np.arange(8), labels[:8], clusters, np.array([10.0]), np.array([5.0]), F)
     np.testing.assert_allclose(rec.features(), [[0.5, 0.0]], atol=1e-12)
     assert view_record(np.arange(8), labels[:8], clusters, np.array([10.0]), np.array([0.0]), F) is None
+    # lift.view_weight 'labelled': 8 of the 10 members are labelled
+    rec = view_record(np.arange(8), labels[:8], clusters, np.array([10.0]), np.array([5.0]), F, weight="labelled")
+    np.testing.assert_allclose(rec.features(), [[0.8, 0.0]], atol=1e-12)
+
+
+def test_views_that_label_a_few_rim_gaussians_with_the_wall_weigh_little_under_labelled_weights():
+    # A 20-Gaussian object, visible whole in 4 views. Two views label 15 and 12 of its Gaussians with its
+    # own mask; two label only one rim Gaussian each, with the wall's mask behind it (dominant trace).
+    F = np.eye(2, dtype=np.float32)  # mask 0: the object's feature, mask 1: the wall's
+    clusters, members, vis = np.zeros(20, np.int64), np.array([20.0]), np.array([20.0])
+    views = [(np.arange(15), np.zeros(15, np.int64)), (np.arange(12), np.zeros(12, np.int64)),
+             (np.array([19]), np.array([1])), (np.array([18]), np.array([1]))]
+    cos = {}
+    for weight in ("visible", "labelled"):
+        recs = [view_record(i, lab, clusters, members, vis, F, weight=weight) for i, lab in views]
+        f, n_views, kept = rofa(recs, 1, 2)
+        assert n_views[0] == 4 and kept[0] == 4  # sigma = 0: ROFA keeps every view
+        cos[weight] = float(f[0] @ F[0])
+    assert cos["visible"] < 0.75  # the paper's weights: each view counts as much (cos 0.71)
+    assert cos["labelled"] > 0.99
 
 
 def _random_records(rng, m, d, n_views, p_seen=0.7):

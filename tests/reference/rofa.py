@@ -8,8 +8,9 @@ import math
 import numpy as np
 
 
-def view_features_loop(clusters, labels, visible, F, ratio_min=0.3):
-    """{cluster: f_m} for one view, from dense (N,) labels (−1 none) and (N,) visibility."""
+def view_features_loop(clusters, labels, visible, F, ratio_min=0.3, weight="visible"):
+    """{cluster: f_m} for one view, from dense (N,) labels (−1 none) and (N,) visibility; the unit
+    feature times the visible (the paper's) or the labelled (``weight='labelled'``) share of members."""
     out = {}
     m = int(clusters.max()) + 1
     for c in range(m):
@@ -26,7 +27,8 @@ def view_features_loop(clusters, labels, visible, F, ratio_min=0.3):
         ng = math.sqrt(float(g @ g))
         if ng == 0 or nv == 0:
             continue
-        out[c] = g / ng * (nv / len(members))
+        share = (len(labelled) if weight == "labelled" else nv) / len(members)
+        out[c] = g / ng * share
     return out
 
 
