@@ -55,6 +55,7 @@ def register(app: typer.Typer) -> None:
         data = {"dataset": dataset, "root": ", ".join(map(str, root)), "n_scans": len(scans), "n_objects": int(sum(len(s.labels) for s in scans)), "n_relations": int(sum(len(s.relations) for s in scans)), "processed": bool(processed)}
         if processed:  # the clusters the graphs were built from depend on these (docs/hierarchy.md)
             data["hierarchy"] = hierarchy_rules()
+            data["lift"] = lift_rules()
         holdout = None
         if holdout_root is not None:
             save_model(res, enc, out, data, spec=encoder)  # export first, then evaluate the exported ONNX
@@ -90,6 +91,13 @@ def _holdout(root: Path, processed: bool, frame: str, out: Path, enc, cfg, data:
     graphs = evaluation_graphs(hs, class_embeddings(hs, enc), cfg.train_gap, cfg.feature_noise, cfg.seed + 1)
     data["holdout"] = {"root": str(root), "n_scans": len(hs), "n_relations": int(sum(len(s.relations) for s in hs))}
     return evaluate(GraphModel.load(out).predict, graphs, predicate_embeddings(enc))
+
+
+def lift_rules() -> dict:
+    """The default config's lifting rule that decides the processed scenes' node features."""
+    from relags.config import RunConfig
+
+    return {"view_weight": RunConfig().lift.view_weight}
 
 
 def hierarchy_rules() -> dict:

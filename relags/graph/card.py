@@ -61,6 +61,9 @@ def _features_lines(meta: dict, data: dict, cfg: dict) -> list[str]:
            f"(noise {cfg['feature_noise']}), renormalised — NOT features lifted from images."]),
         *([f"- Hierarchy of those scenes: " + ", ".join(f"`hierarchy.{k}={v}`" for k, v in data["hierarchy"].items())
            + " (docs/hierarchy.md); a model trained on other clusters meets a domain gap."] if data.get("hierarchy") else []),
+        *([f"- Node features of those scenes lifted with `lift.view_weight={data.get('lift', {}).get('view_weight', 'visible')}`"
+           + ("" if "lift" in data else " (models from before that setting record none; it was the only rule then)")
+           + " (docs/hierarchy.md)."] if data.get("processed") else []),
         f"- Geometry frame: `{meta.get('geometry_frame', 'world')}`"
         + (" (boxes turned to the first camera's horizontal axes, docs/relations.md)." if meta.get("geometry_frame") == "reference_view" else "."),
     ]

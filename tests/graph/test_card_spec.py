@@ -26,3 +26,18 @@ def test_the_card_names_the_hierarchy_rules_of_its_processed_training_scenes():
     meta["training"]["data"]["hierarchy"] = rules
     line = f"- Hierarchy of those scenes: `hierarchy.trace={rules['trace']}`, `hierarchy.blind_share={rules['blind_share']}`"
     assert line in render_model_card(meta)
+
+
+def test_the_card_names_the_lifting_rule_of_its_processed_training_scenes():
+    from flows.commands.train_gnn import lift_rules
+    from relags.config import RunConfig
+
+    meta = json.loads(SHIPPED_MODEL.with_suffix(".json").read_text())
+    assert lift_rules() == {"view_weight": RunConfig().lift.view_weight}
+    # the shipped model was trained on features lifted with the paper's visible-share weights
+    assert meta["training"]["data"]["lift"] == {"view_weight": "visible"}
+    assert "- Node features of those scenes lifted with `lift.view_weight=visible` (docs/hierarchy.md)." in render_model_card(meta)
+    meta["training"]["data"].pop("lift")
+    assert "lifted with `lift.view_weight=visible` (models from before that setting record none" in render_model_card(meta)
+    meta["training"]["data"]["lift"] = lift_rules()
+    assert f"lifted with `lift.view_weight={RunConfig().lift.view_weight}` (docs" in render_model_card(meta)
