@@ -166,9 +166,9 @@ def _dominant_accumulate(did, dw, labels, codes, n):  # pragma: no cover - compi
             if g < 0 or lab < 0:
                 continue
             k = slot[g]
-            w = dw[p]
+            w = np.float64(dw[p])
             for d in range(dc):
-                acc[k, d] += w * codes[lab, d]
+                acc[k, d] += w * np.float64(codes[lab, d])
         for k in range(m):
             for d in range(dc):
                 tr[s, who[k], d] = acc[k, d]
@@ -188,10 +188,11 @@ def dominant_trace(res, labels: np.ndarray, codes: np.ndarray, n: int) -> tuple[
     Returns:
         (S, n, Dc) float32 traces and (n,) bool "dominant in at least one pixel".
     """
-    did = np.ascontiguousarray(np.asarray(res.dominant_id).ravel(), np.int64)
-    dw = np.ascontiguousarray(np.asarray(res.dominant_weight).ravel(), np.float64)
-    lab = np.ascontiguousarray(np.asarray(labels).reshape(labels.shape[0], -1), np.int64)
-    return _dominant_accumulate(did, dw, lab, np.ascontiguousarray(codes, np.float64), int(n))
+    # int32 ids and labels as the rasteriser and label_map give them: no per-view copies
+    did = np.ascontiguousarray(np.asarray(res.dominant_id).ravel(), np.int32)
+    dw = np.ascontiguousarray(np.asarray(res.dominant_weight).ravel(), np.float32)
+    lab = np.ascontiguousarray(np.asarray(labels).reshape(labels.shape[0], -1), np.int32)
+    return _dominant_accumulate(did, dw, lab, np.ascontiguousarray(codes, np.float32), int(n))
 
 
 def _traced_pass(scene, cam, vm: _ViewMaps, cfg: HierarchyConfig, render_cfg: RenderConfig):
