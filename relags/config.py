@@ -72,6 +72,7 @@ class HierarchyConfig:
     small_max_primitives: int = F(2, "At the last level, regions of <= this many primitives ...")
     small_min_gaussians: int = F(20, "... and fewer than this many Gaussians are merged into a neighbour.")
     blind_share: float = F(0.6, "A top-level cluster no view labels (an object's hidden back or rim) joins the labelled cluster receiving at least this share of its KNN edges to labelled clusters (ours, docs/hierarchy.md); <= 0 turns it off.")
+    blind_split_opacity: float = F(0.5, "A blind top-level cluster joins region by region (its level-(L-1) clusters): each region mostly of Gaussians at least this opaque is a unit, the translucent rest (floaters) one more; units with fewer KNN edges to labelled clusters than Gaussians first follow their cluster's opaque units, then vote (ours, docs/hierarchy.md); <= 0 joins whole clusters.")
     seed: int = F(0, "Seed of the random mask codes.")
 
 
@@ -145,6 +146,8 @@ class QueryConfig:
     keep_roots: int = F(5, "Best roots kept after the size filter.")
     min_child_fraction: float = F(0.01, "Children under this fraction of the parent's size are ignored.")
     descend_margin: float = F(0.01, "A child replaces its parent in the tree search only when it scores more than this above it (ours; the paper: 0, any higher score; docs/evaluation.md, Queries).")
+    pass_through: bool = F(True, "The tree search looks through a cluster whose only child holds all of it but min_child_fraction (the same Gaussians one level down), comparing the grandchildren with the cluster's score (ours; the paper stops there; docs/evaluation.md, Queries).")
+    triplet_pass_through: bool = F(True, "... and so does the triplet search's candidate descent.")
     triplet_top: int = F(10, "Subject/object candidates per triplet query.")
     triplet_min_size: int = F(300, "Triplet candidates of <= this many Gaussians are dropped (at the size_reference scale).")
     size_reference: int = F(1_000_000, "Kept Gaussians of the scenes the paper's min_root_size/triplet_min_size are for; a scene of n kept Gaussians uses them × n / size_reference (ours, docs/evaluation.md, Queries); 0 = absolute sizes.")

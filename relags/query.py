@@ -151,7 +151,8 @@ def _scene_size(hierarchy) -> int:
     return int(np.asarray(hierarchy.sizes[-1], np.int64).sum()) if len(hierarchy.sizes) else 0
 
 
-def _candidates(scores, hierarchy, top_roots, min_root_size, keep_roots, min_child_fraction, margin: float, min_size: float = 0.0) -> list[Match]:
+def _candidates(scores, hierarchy, top_roots, min_root_size, keep_roots, min_child_fraction, margin: float, min_size: float = 0.0,
+                pass_through: bool = False) -> list[Match]:
     L = len(scores)
     sizes = [np.asarray(s, np.int64) for s in hierarchy.sizes]
     top = np.argsort(-scores[L - 1], kind="stable")[:top_roots]
@@ -159,7 +160,7 @@ def _candidates(scores, hierarchy, top_roots, min_root_size, keep_roots, min_chi
     kids = children_index(hierarchy.parents)
     found = []
     for r in roots:
-        found += descend(L - 1, r, scores, sizes, kids, min_child_fraction, min_size, margin)
+        found += descend(L - 1, r, scores, sizes, kids, min_child_fraction, min_size, margin, pass_through)
     matches = [Match(lv + 1, c, float(scores[lv][c])) for lv, c in found]
     return sorted(matches, key=lambda m: (-m.score, m.level, m.cluster))
 
@@ -186,7 +187,8 @@ def tree_search(
     _check(features, hierarchy, text)
     scores = level_scores(features, text, cfg.relevancy, negatives)
     min_root = scaled_size(cfg.min_root_size, _scene_size(hierarchy), cfg.size_reference)
-    cands = _candidates(scores, hierarchy, cfg.top_roots, min_root, cfg.keep_roots, cfg.min_child_fraction, cfg.descend_margin)
+    cands = _candidates(scores, hierarchy, cfg.top_roots, min_root, cfg.keep_roots, cfg.min_child_fraction, cfg.descend_margin,
+                        pass_through=cfg.pass_through)
     keep = largest_drop_cut(np.array([m.score for m in cands]))
     matches = tuple(cands[:keep])
     return QueryResult(_gaussians(np.asarray(hierarchy.labels), matches), matches)
@@ -200,7 +202,8 @@ def triplet_candidates(scores, hierarchy, cfg: QueryConfig) -> list[Match]:
     n = _scene_size(hierarchy)
     min_root = scaled_size(cfg.min_root_size, n, cfg.size_reference)
     min_size = scaled_size(cfg.triplet_min_size, n, cfg.size_reference)
-    cands = _candidates(scores, hierarchy, cfg.triplet_top, min_root, cfg.triplet_top, cfg.min_child_fraction, cfg.descend_margin, min_size)
+    cands = _candidates(scores, hierarchy, cfg.triplet_top, min_root, cfg.triplet_top, cfg.min_child_fraction, cfg.descend_margin, min_size,
+                        cfg.pass_through and cfg.triplet_pass_through)
     sizes = hierarchy.sizes
     return [m for m in cands if sizes[m.level - 1][m.cluster] > min_size][: cfg.triplet_top]
 

@@ -75,26 +75,32 @@ def descend(
     min_child_fraction: float,
     min_size: float = 0.0,
     margin: float = 0.0,
+    pass_through: bool = False,
 ) -> list[tuple[int, int]]:
     """Alg. 1 step 4 for one root, iteratively: (0-based level, id) of the clusters it ends at.
 
     A cluster is replaced by its children that score more than ``margin`` above it (children
     under ``min_child_fraction`` of its size, and children of ``min_size`` Gaussians or fewer,
-    ignored), repeated down to level 0.
+    ignored), repeated down to level 0. With ``pass_through`` (ours), a cluster none of whose
+    children scores higher, but whose only child holds all of it but ``min_child_fraction``, is the
+    same set of Gaussians one level down: the search looks through it, comparing its children with
+    the cluster's score, and ends at the cluster when none is higher.
     """
-    out, stack = [], [(level, cluster)]
+    out, stack = [], [(level, cluster, level, cluster, float(scores[level][cluster]))]
     while stack:
-        lv, c = stack.pop()
+        lv, c, olv, oc, ref = stack.pop()
         if lv == 0:
-            out.append((lv, c))
+            out.append((olv, oc))
             continue
         ch = kids[lv - 1][c] if c < len(kids[lv - 1]) else np.zeros(0, np.int64)
         ch = ch[(sizes[lv - 1][ch] >= min_child_fraction * sizes[lv][c]) & (sizes[lv - 1][ch] > min_size)]
-        better = ch[scores[lv - 1][ch] > scores[lv][c] + margin]
-        if better.size == 0:
-            out.append((lv, c))
+        better = ch[scores[lv - 1][ch] > ref + margin]
+        if better.size:
+            stack.extend((lv - 1, int(k), lv - 1, int(k), float(scores[lv - 1][k])) for k in better[::-1])
+        elif pass_through and ch.size == 1 and sizes[lv - 1][ch[0]] >= (1.0 - min_child_fraction) * sizes[lv][c]:
+            stack.append((lv - 1, int(ch[0]), olv, oc, ref))
         else:
-            stack.extend((lv - 1, int(k)) for k in better[::-1])
+            out.append((olv, oc))
     return out
 
 

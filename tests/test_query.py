@@ -153,10 +153,35 @@ def test_children_under_one_percent_of_the_parent_are_ignored():
     assert [(m.level, m.cluster) for m in r.matches] == [(2, 1)]
 
 
-def random_hierarchy(rng, n=3000):
+def test_the_search_looks_through_a_cluster_repeated_one_level_down():
+    # a ceiling with a strip of wall: one cluster at levels 3 and 2 (mixed feature), split at
+    # level 1 into the ceiling (90) and the strip (10)
+    l3 = np.zeros(100, int)
+    l1 = np.r_[np.zeros(90, int), np.ones(10, int)]
+    h = hierarchy_from_labels(np.stack([l1, l3, l3]))
+    mixed = unit(AX["table"] + 1.2 * AX["x"])  # "ceiling" = table axis here
+    feats = [np.stack([AX["table"], AX["x"]]), np.stack([mixed]), np.stack([mixed])]
+    cfg = replace(QueryConfig(), size_reference=0, min_root_size=0)
+    r = tree_search(AX["table"], feats, h, replace(cfg, pass_through=False))
+    assert [(m.level, m.cluster) for m in r.matches] == [(3, 0)]  # level 2 scores the same: the paper stops
+    r = tree_search(AX["table"], feats, h, cfg)
+    assert [(m.level, m.cluster) for m in r.matches] == [(1, 0)]
+    np.testing.assert_array_equal(r.gaussians, np.arange(90))
+    # nothing below scores higher: the search ends at the top cluster, not at its repeat
+    r = tree_search(mixed, feats, h, cfg)
+    assert [(m.level, m.cluster) for m in r.matches] == [(3, 0)]
+
+
+def random_hierarchy(rng, n=3000, repeat=False):
+    """Random nested labels; with ``repeat``, half the top clusters have one child at level 2 and
+    some level-2 clusters one child at level 1 (a cluster repeated one level down)."""
     l3 = rng.integers(0, 12, size=n)
     l2 = l3 * 4 + rng.integers(0, 4, size=n)
+    if repeat:
+        l2 = np.where(l3 % 2 == 0, l3 * 4, l2)
     l1 = l2 * 3 + rng.integers(0, 3, size=n)
+    if repeat:
+        l1 = np.where(l2 % 3 == 0, l2 * 3, l1)
     labels = []
     for lab in (l1, l2, l3):
         _, inv = np.unique(lab, return_inverse=True)
@@ -164,10 +189,10 @@ def random_hierarchy(rng, n=3000):
     return hierarchy_from_labels(np.stack(labels))
 
 
-@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("seed", range(10))
 def test_tree_search_matches_the_recursive_reference_on_random_hierarchies(seed):
     rng = np.random.default_rng(seed)
-    h = random_hierarchy(rng)
+    h = random_hierarchy(rng, repeat=seed >= 6)
     d = 8
     base = rng.normal(size=(len(h.sizes[2]), d))
     f3 = base
@@ -176,10 +201,11 @@ def test_tree_search_matches_the_recursive_reference_on_random_hierarchies(seed)
     feats = [f1.astype(np.float32), f2.astype(np.float32), f3.astype(np.float32)]
     text = rng.normal(size=d).astype(np.float32)
     cfg = QueryConfig(min_root_size=200, top_roots=6, keep_roots=4, min_child_fraction=0.05, size_reference=0)
+    cfg = replace(cfg, pass_through=bool(seed % 2))
     r = tree_search(text, feats, h, cfg)
     ref, gauss = tree_search_ref(
         text, feats, h.labels, h.parents, h.sizes,
-        cfg.top_roots, cfg.min_root_size, cfg.keep_roots, cfg.min_child_fraction, cfg.descend_margin,
+        cfg.top_roots, cfg.min_root_size, cfg.keep_roots, cfg.min_child_fraction, cfg.descend_margin, cfg.pass_through,
     )  # fmt: skip
     assert [(m.level, m.cluster) for m in r.matches] == [(lv, c) for lv, c, _ in ref]
     np.testing.assert_allclose([m.score for m in r.matches], [s for _, _, s in ref], rtol=1e-5, atol=1e-6)

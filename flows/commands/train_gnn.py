@@ -105,7 +105,7 @@ def hierarchy_rules() -> dict:
     from relags.config import RunConfig
 
     h = RunConfig().hierarchy
-    return {"trace": h.trace, "blind_share": h.blind_share}
+    return {"trace": h.trace, "blind_share": h.blind_share, "blind_split_opacity": h.blind_split_opacity}
 
 
 def processed_scans(root: Path, outputs: Path, frame: str) -> list:

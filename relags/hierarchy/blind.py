@@ -50,9 +50,21 @@ def _votes(cur, blind_g, src_e, dst_e, points, k: int, m: int) -> tuple[np.ndarr
     return a, b
 
 
+def _best_votes(a, b, m: int, share: float) -> tuple[np.ndarray, np.ndarray]:
+    """(voter, target) of every voter region whose most-voted target (ties: lowest id) has at
+    least ``share`` of its votes."""
+    key, cnt = np.unique(a * m + b, return_counts=True)
+    ka, kb = key // m, key % m
+    total = np.bincount(ka, weights=cnt, minlength=m)
+    order = np.lexsort((kb, -cnt, ka))  # per blind region: most votes, then lowest id
+    first = order[np.r_[True, ka[order][1:] != ka[order][:-1]]]
+    go = cnt[first] >= share * total[ka[first]]
+    return ka[first][go], kb[first][go]
+
+
 def join_blind(
     top: Int[np.ndarray, "N"], graph: KnnGraph, points: Float[np.ndarray, "N D"], labelled: Bool[np.ndarray, "N"],
-    share: float = 0.6,
+    share: float = 0.6, wait_thin: bool = False,
 ) -> tuple[np.ndarray, int]:
     """Merge blind top-level clusters into the cluster that receives ≥ ``share`` of their votes.
 
@@ -62,6 +74,8 @@ def join_blind(
         points: (N, D) its coordinates (position and weighted colour).
         labelled: (N,) bool, the Gaussian has a label in some view at this level.
         share: the fraction of the votes one cluster must receive; ≤ 0 turns the rule off.
+        wait_thin: a cluster with fewer KNN edges to clusters that are not blind than Gaussians
+            (thin) does not join; its neighbours may join and lend it their edges.
 
     A cluster is blind when none of its Gaussians is labelled. Its votes are its KNN-graph edges
     to clusters that are not blind; one with no such edge votes with each Gaussian's k nearest
@@ -92,29 +106,118 @@ def join_blind(
         blind_g = ~seen[cur]
         if not blind_g.any() or blind_g.all():
             break
-        a, b = _votes(cur, blind_g, src_e, dst_e, points, k, m)
-        key, cnt = np.unique(a * m + b, return_counts=True)
-        ka, kb = key // m, key % m
-        total = np.bincount(ka, weights=cnt, minlength=m)
-        order = np.lexsort((kb, -cnt, ka))  # per blind region: most votes, then lowest id
-        first = order[np.r_[True, ka[order][1:] != ka[order][:-1]]]
-        go = cnt[first] >= share * total[ka[first]]
-        if not go.any():
+        src, dst = _best_votes(*_votes(cur, blind_g, src_e, dst_e, points, k, m), m, share)
+        if wait_thin:
+            direct = np.bincount(cur[src_e[blind_g[src_e] & ~blind_g[dst_e]]], minlength=m)
+            thin = direct < np.bincount(cur, weights=blind_g, minlength=m)
+            src, dst = src[~thin[src]], dst[~thin[src]]
+        if src.size == 0:
             break
         mapping = np.arange(m, dtype=np.int64)
-        mapping[ka[first][go]] = kb[first][go]
+        mapping[src] = dst
         region = mapping[region]
-        seen[ka[first][go]] = True
-        merged += int(go.sum())
+        seen[src] = True
+        merged += int(src.size)
     alive = np.zeros(m, bool)
     alive[region] = True
     newid = np.cumsum(alive) - 1
     return newid[region[top]], merged
 
 
-def join_blind_top(top, means, rgb, graph: KnnGraph, top_idx_per_view, cfg: HierarchyConfig) -> tuple[np.ndarray, int]:
+def split_blind(top: Int[np.ndarray, "N"], below: Int[np.ndarray, "N"], labelled: Bool[np.ndarray, "N"],
+                solid: Bool[np.ndarray, "N"] | None = None) -> np.ndarray:
+    """(N,) int64 units, numbered by (top, below): every labelled top-level cluster whole; a blind
+    one split into the clusters of the level below (which nest in it) that are mostly ``solid``
+    (opaque; every one when ``solid`` is None), its other Gaussians kept together as one unit."""
+    top = np.asarray(top, np.int64)
+    below = np.asarray(below, np.int64)
+    sub = np.where(opaque_split(top, below, labelled, solid), below + 1, 0)
+    _, units = np.unique(top * (int(sub.max(initial=0)) + 1) + sub, return_inverse=True)
+    return units.astype(np.int64)
+
+
+def opaque_split(top, below, labelled, solid=None) -> Bool[np.ndarray, "N"]:
+    """(N,) bool: the Gaussian lies in a blind top-level cluster, in a level-below cluster of which
+    more than half the Gaussians are ``solid`` (every one when ``solid`` is None)."""
+    top = np.asarray(top, np.int64)
+    below = np.asarray(below, np.int64)
+    m = int(top.max()) + 1 if top.size else 0
+    seen = np.bincount(top[np.asarray(labelled, bool)], minlength=m) > 0
+    if solid is None:
+        return ~seen[top]
+    nb = int(below.max()) + 1 if below.size else 0
+    share = np.bincount(below, weights=np.asarray(solid, np.float64), minlength=nb) / np.maximum(np.bincount(below, minlength=nb), 1)
+    return ~seen[top] & (share[below] > 0.5)
+
+
+def join_blind_split(top, below, graph: KnnGraph, points, labelled, share: float = 0.6, solid=None) -> tuple[np.ndarray, int]:
+    """Blind clusters join region by region, in three steps: :func:`join_blind` over the units of
+    :func:`split_blind` with thin units (fewer KNN edges to labelled clusters than Gaussians) not
+    moving; each opaque unit still blind then follows its cluster's opaque units that joined (to
+    the cluster that took most of their Gaussians); then :func:`join_blind` again, everyone
+    deciding on their own votes. The units of one blind cluster that join nothing are put back
+    together.
+
+    The last level's small-region merge glues never-labelled fragments, floaters among them, to the
+    smallest region they touch, often another blind one (a clock's rim or hands, seen in no pixel).
+    Whole, such a cluster's votes split and it joins nothing. Split, each opaque region votes
+    alone and the translucent rest (floaters) together. In the KNN space of position and colour a
+    clock's dark hands have almost no edges but among themselves (4, all to the wall, on seed
+    1616): deciding on those first, they went to the wall; following their cluster's rim, they
+    join the clock. With no edge at all and nothing to follow, their nearest Gaussians outside
+    decide, as before (seed 202).
+
+    Returns:
+        (N,) int64 labels renumbered 0..M'−1 (clusters holding a label first, in the order of
+        their ids, then the blind remainders by original id), and the number of units merged.
+    """
+    top = np.asarray(top, np.int64)
+    labelled = np.asarray(labelled, bool)
+    if share <= 0 or top.size == 0:
+        return top.copy(), 0
+    units = split_blind(top, below, labelled, solid)
+    opaque = opaque_split(top, below, labelled, solid)
+    joined, merged = join_blind(units, graph, points, labelled, share, wait_thin=True)
+    joined, followed = _follow(joined, top, labelled, opaque)
+    joined, more = join_blind(joined, graph, points, labelled, share)
+    seen = np.bincount(joined[labelled], minlength=int(joined.max()) + 1) > 0
+    key = np.where(seen[joined], joined, int(joined.max()) + 1 + top)
+    _, out = np.unique(key, return_inverse=True)
+    return out.astype(np.int64), merged + followed + more
+
+
+def _follow(joined, top, labelled, opaque) -> tuple[np.ndarray, int]:
+    """Opaque units still blind join the labelled cluster that took most of their blind cluster's
+    opaque Gaussians (ties to the lowest id); labels renumbered 0..M'−1, and the units moved."""
+    mj = int(joined.max()) + 1
+    seen = np.bincount(joined[labelled], minlength=mj) > 0
+    top_seen = np.bincount(top[labelled], minlength=int(top.max()) + 1) > 0
+    stuck = ~seen[joined] & opaque
+    went = seen[joined] & opaque & ~top_seen[top]
+    if not stuck.any() or not went.any():
+        return joined, 0
+    key, cnt = np.unique(top[went] * mj + joined[went], return_counts=True)
+    kt, kj = key // mj, key % mj
+    order = np.lexsort((kj, -cnt, kt))
+    first = order[np.r_[True, kt[order][1:] != kt[order][:-1]]]
+    target = np.full(int(top.max()) + 1, -1, np.int64)
+    target[kt[first]] = kj[first]
+    move = stuck & (target[top] >= 0)
+    n = int(np.unique(joined[move]).size)
+    _, out = np.unique(np.where(move, target[top], joined), return_inverse=True)
+    return out.astype(np.int64), n
+
+
+def join_blind_top(top, means, rgb, graph: KnnGraph, top_idx_per_view, cfg: HierarchyConfig, below=None, opacities=None) -> tuple[np.ndarray, int]:
     """The last level with its blind clusters joined, and their count: :func:`join_blind` over the
     hierarchy's KNN graph and space (``means``, ``rgb``), a Gaussian counting as labelled when one
-    of ``top_idx_per_view`` (the last level's labelled Gaussians per view) holds it."""
+    of ``top_idx_per_view`` (the last level's labelled Gaussians per view) holds it. With
+    ``below`` (the level under the last) and ``cfg.blind_split_opacity`` > 0, blind clusters join
+    region by region, a region counting as opaque when most of its Gaussians have an opacity of at
+    least that (:func:`join_blind_split`; ``opacities`` None counts every region as opaque)."""
     seen = labelled_anywhere(len(top), top_idx_per_view)
-    return join_blind(top, graph, knn_space(means, rgb, cfg.knn_color_weight), seen, cfg.blind_share)
+    points = knn_space(means, rgb, cfg.knn_color_weight)
+    if cfg.blind_split_opacity > 0 and below is not None:
+        solid = None if opacities is None else np.asarray(opacities) >= cfg.blind_split_opacity
+        return join_blind_split(top, below, graph, points, seen, cfg.blind_share, solid)
+    return join_blind(top, graph, points, seen, cfg.blind_share)

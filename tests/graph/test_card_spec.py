@@ -22,9 +22,11 @@ def test_the_card_names_the_hierarchy_rules_of_its_processed_training_scenes():
     meta["training"]["data"].pop("hierarchy", None)
     assert "Hierarchy of those scenes" not in render_model_card(meta)
     rules = hierarchy_rules()
-    assert rules == {"trace": RunConfig().hierarchy.trace, "blind_share": RunConfig().hierarchy.blind_share}
+    h = RunConfig().hierarchy
+    assert rules == {"trace": h.trace, "blind_share": h.blind_share, "blind_split_opacity": h.blind_split_opacity}
     meta["training"]["data"]["hierarchy"] = rules
-    line = f"- Hierarchy of those scenes: `hierarchy.trace={rules['trace']}`, `hierarchy.blind_share={rules['blind_share']}`"
+    line = (f"- Hierarchy of those scenes: `hierarchy.trace={rules['trace']}`, `hierarchy.blind_share={rules['blind_share']}`, "
+            f"`hierarchy.blind_split_opacity={rules['blind_split_opacity']}`")
     assert line in render_model_card(meta)
 
 

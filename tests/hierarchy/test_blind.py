@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from reference.hierarchy_blind import join_blind_loop  # noqa: E402
+from reference.hierarchy_blind import join_blind_loop, join_blind_split_loop  # noqa: E402
 
 from relags.config import HierarchyConfig  # noqa: E402
 from relags.hierarchy import build_hierarchy  # noqa: E402
-from relags.hierarchy.blind import join_blind, labelled_anywhere  # noqa: E402
+from relags.hierarchy.blind import join_blind, join_blind_split, labelled_anywhere, split_blind  # noqa: E402
 from relags.hierarchy.knn import KnnGraph, knn_points  # noqa: E402
 from relags.references.scenes import SH_C0, boxes_scene, langsplat_view, look_at, masks_from_ids, unit  # noqa: E402
 from relags.render import rasterize  # noqa: E402
@@ -58,8 +58,80 @@ def test_join_blind_matches_the_loop_reference(seed):
     seen_c = rng.random(m) < 0.6
     labelled = seen_c[top] & (rng.random(n) < 0.7)
     share = float(rng.choice([0.0, 0.3, 0.5, 0.7, 1.0]))
-    got, gn = join_blind(top, graph, pts, labelled, share)
-    ref, rn = join_blind_loop(top, index, pts, labelled, share)
+    got, gn = join_blind(top, graph, pts, labelled, share, wait_thin=bool(seed % 2))
+    ref, rn = join_blind_loop(top, index, pts, labelled, share, wait_thin=bool(seed % 2))
+    np.testing.assert_array_equal(got, ref)
+    assert gn == rn
+
+
+def test_a_blind_cluster_joins_region_by_region():
+    # on a line: 0 wall (x 0-3), 1 clock face (x 10-11); blind cluster 2 holds the clock's hands
+    # (x 12-13, its level-below region 5) and three floaters near the wall (x 4.5-4.9, region 6)
+    # that the small-region merge glued to them. 3 neighbours each: whole, the cluster has 4 votes
+    # for the clock and 3 for the wall and stays apart; region by region the hands (4 edges for 2
+    # Gaussians) join the clock and the floaters the wall.
+    x = np.array([0, 1, 2, 3, 10, 11, 12, 13, 4.5, 4.7, 4.9], float)[:, None]
+    top = np.array([0, 0, 0, 0, 1, 1, 2, 2, 2, 2, 2])
+    below = np.array([0, 0, 1, 1, 2, 2, 5, 5, 6, 6, 6])
+    seen = np.array([1, 1, 1, 1, 1, 1, 0, 0, 0, 0, 0], bool)
+    graph = knn_points(x, 3)
+    whole, n = join_blind(top, graph, x, seen, 0.6)
+    np.testing.assert_array_equal(whole, top)
+    assert n == 0
+    np.testing.assert_array_equal(split_blind(top, below, seen), [0, 0, 0, 0, 1, 1, 2, 2, 3, 3, 3])
+    out, n = join_blind_split(top, below, graph, x, seen, 0.6)
+    np.testing.assert_array_equal(out, [0, 0, 0, 0, 1, 1, 1, 1, 0, 0, 0])
+    assert n == 2
+    # translucent floaters vote as the rest of the cluster, here the same: all their votes go to the wall
+    solid = np.array([1, 1, 1, 1, 1, 1, 1, 1, 0, 0, 0], bool)
+    np.testing.assert_array_equal(split_blind(top, below, seen, solid), [0, 0, 0, 0, 1, 1, 3, 3, 2, 2, 2])
+    out, n = join_blind_split(top, below, graph, x, seen, 0.6, solid)
+    np.testing.assert_array_equal(out, [0, 0, 0, 0, 1, 1, 1, 1, 0, 0, 0])
+
+
+def test_a_region_with_few_edges_of_its_own_follows_the_rest_of_its_cluster():
+    # 0-3 wall, 4-5 a clock's face (labelled); blind cluster 2: the clock's rim (6-7, region 5),
+    # all of whose edges lead to the face, and its hands (8-9, region 6), dark, whose only edge
+    # out of the cluster leads to the wall. Deciding on their own, that one edge sends the hands to
+    # the wall; with fewer edges than Gaussians they go where the rim goes.
+    top = np.array([0, 0, 0, 0, 1, 1, 2, 2, 2, 2])
+    below = np.array([0, 0, 1, 1, 2, 2, 5, 5, 6, 6])
+    seen = np.array([1, 1, 1, 1, 1, 1, 0, 0, 0, 0], bool)
+    index = np.array([[1, 2], [0, 2], [1, 3], [2, 1], [5, -1], [4, -1], [4, 5], [5, 4], [0, 9], [8, -1]], np.int32)
+    graph = KnnGraph(index, np.zeros(index.shape, np.float32))
+    pts = np.arange(10, dtype=float)[:, None]
+    units = split_blind(top, below, seen)
+    np.testing.assert_array_equal(units, [0, 0, 0, 0, 1, 1, 2, 2, 3, 3])
+    hasty, _ = join_blind(units, graph, pts, seen, 0.6)
+    np.testing.assert_array_equal(hasty, [0, 0, 0, 0, 1, 1, 1, 1, 0, 0])
+    out, n = join_blind_split(top, below, graph, pts, seen, 0.6)
+    np.testing.assert_array_equal(out, [0, 0, 0, 0, 1, 1, 1, 1, 1, 1])
+    assert n == 2
+    np.testing.assert_array_equal(join_blind_split_loop(top, below, index, pts, seen, 0.6)[0], out)
+    # translucent (floaters), they do not follow the rim: at the end they decide on their own
+    # votes, as a whole cluster does, and their one edge takes them to the wall
+    solid = np.array([1, 1, 1, 1, 1, 1, 1, 1, 0, 0], bool)
+    out, n = join_blind_split(top, below, graph, pts, seen, 0.6, solid)
+    np.testing.assert_array_equal(out, [0, 0, 0, 0, 1, 1, 1, 1, 0, 0])
+    np.testing.assert_array_equal(join_blind_split_loop(top, below, index, pts, seen, 0.6, solid)[0], out)
+
+
+@pytest.mark.parametrize("seed", range(25))
+def test_join_blind_split_matches_the_loop_reference(seed):
+    rng = np.random.default_rng(100 + seed)
+    n, k, m = int(rng.integers(5, 80)), int(rng.integers(1, 6)), int(rng.integers(1, 10))
+    below = np.concatenate([np.arange(min(n, 3 * m)), rng.integers(0, 3 * m, max(n - 3 * m, 0))])
+    top = below % m  # nested: every level-below cluster lies in one top cluster
+    top = np.unique(top, return_inverse=True)[1]
+    pts = rng.normal(size=(n, 3))
+    index = np.where(rng.random((n, k)) < 0.4, rng.integers(0, n, (n, k)), -1).astype(np.int32)
+    graph = KnnGraph(index, np.zeros(index.shape, np.float32))
+    seen_c = rng.random(int(top.max()) + 1) < 0.5
+    labelled = seen_c[top] & (rng.random(n) < 0.7)
+    share = float(rng.choice([0.0, 0.3, 0.5, 0.7, 1.0]))
+    solid = None if seed % 3 == 0 else rng.random(n) < 0.6
+    got, gn = join_blind_split(top, below, graph, pts, labelled, share, solid)
+    ref, rn = join_blind_split_loop(top, below, index, pts, labelled, share, solid)
     np.testing.assert_array_equal(got, ref)
     assert gn == rn
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 
-def join_blind_loop(top, index, points, labelled, share):
+def join_blind_loop(top, index, points, labelled, share, wait_thin=False):
     """Same contract as ``join_blind`` (``index``: the graph's (N, k) neighbours, −1 padded)."""
     k = len(index[0]) if len(index) else 0
     top = [int(t) for t in top]
@@ -46,6 +46,9 @@ def join_blind_loop(top, index, points, labelled, share):
             best = min(c, key=lambda b: (-c[b], b))
             if c[best] >= share * sum(c.values()):
                 moves[a] = best
+        if wait_thin:  # clusters with fewer edges to non-blind clusters than Gaussians do not move
+            direct = {a: sum(1 for i in range(len(top)) if cur[i] == a for j in index[i] if j >= 0 and seen[cur[int(j)]]) for a in moves}
+            moves = {a: b for a, b in moves.items() if direct[a] >= sum(1 for t in cur if t == a)}
         if not moves:
             break
         region = [moves.get(r, r) for r in region]
@@ -54,3 +57,51 @@ def join_blind_loop(top, index, points, labelled, share):
         merged += len(moves)
     new = {r: i for i, r in enumerate(sorted(set(region)))}
     return np.array([new[region[t]] for t in top], np.int64), merged
+
+
+def join_blind_split_loop(top, below, index, points, labelled, share, solid=None):
+    """Same contract as ``join_blind_split``, with dicts: a labelled top cluster is one unit; a blind
+    one has a unit per level-below cluster of which more than half the Gaussians are ``solid`` and
+    one unit for the rest; :func:`join_blind_loop` over the units with thin units not moving; an
+    opaque unit still blind follows its cluster's joined opaque Gaussians (most of them, lowest
+    id); :func:`join_blind_loop` again, thin units too; then the blind units that joined nothing
+    regrouped by their top cluster."""
+    top = [int(t) for t in top]
+    if share <= 0 or not top:
+        return np.array(top, np.int64), 0
+    seen_top = {t for t, lab in zip(top, labelled) if lab}
+    members: dict[int, list[int]] = {}
+    for i, b in enumerate(below):
+        members.setdefault(int(b), []).append(i)
+    opaque = {b: solid is None or sum(bool(solid[i]) for i in ms) > 0.5 * len(ms) for b, ms in members.items()}
+    keys = [(t, 0) if t in seen_top or not opaque[int(b)] else (t, int(b) + 1) for t, b in zip(top, below)]
+    uid = {k: i for i, k in enumerate(sorted(set(keys)))}
+    joined, merged = join_blind_loop([uid[k] for k in keys], index, points, labelled, share, wait_thin=True)
+    joined = [int(j) for j in joined]
+    seen = {j for j, lab in zip(joined, labelled) if lab}
+    # an opaque unit still blind follows where most of its cluster's joined opaque Gaussians went
+    opaque_g = [t not in seen_top and opaque[int(b)] for t, b in zip(top, below)]
+    followers = {}
+    for t in set(top) - seen_top:
+        went: dict[int, int] = {}
+        for i in range(len(top)):
+            if top[i] == t and opaque_g[i] and joined[i] in seen:
+                went[joined[i]] = went.get(joined[i], 0) + 1
+        if went:
+            followers[t] = min(went, key=lambda j: (-went[j], j))
+    moved = set()
+    for i in range(len(top)):
+        if top[i] in followers and joined[i] not in seen and opaque_g[i]:
+            moved.add(joined[i])
+            joined[i] = followers[top[i]]
+    merged += len(moved)
+    # then everyone decides on their own votes
+    ids = {j: n for n, j in enumerate(sorted(set(joined)))}
+    joined, more = join_blind_loop([ids[j] for j in joined], index, points, labelled, share)
+    joined = [int(j) for j in joined]
+    merged += more
+    seen = {j for j, lab in zip(joined, labelled) if lab}
+    big = max(joined) + 1
+    final = [j if j in seen else big + t for j, t in zip(joined, top)]
+    new = {r: i for i, r in enumerate(sorted(set(final)))}
+    return np.array([new[f] for f in final], np.int64), merged

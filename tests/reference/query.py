@@ -15,7 +15,8 @@ def cos(a, b):
 
 
 def tree_search_ref(
-    text, features, labels, parents, sizes, top_roots=10, min_root_size=50, keep_roots=5, min_frac=0.01, margin=0.0
+    text, features, labels, parents, sizes, top_roots=10, min_root_size=50, keep_roots=5, min_frac=0.01, margin=0.0,
+    pass_through=False,
 ):
     L = len(features)
     score = [[cos(f, text) for f in feats] for feats in features]
@@ -23,20 +24,22 @@ def tree_search_ref(
     def children(lv, c):  # lv 0-based
         return [k for k in range(len(parents[lv - 1])) if parents[lv - 1][k] == c]
 
-    def go(lv, c):
+    def go(lv, c, keep=None, ref=None):
+        # keep: the cluster returned when nothing below scores higher; ref: its score
+        keep = (lv, c) if keep is None else keep
+        ref = score[lv][c] if ref is None else ref
         if lv == 0:
-            return [(lv, c)]
-        better = [
-            k
-            for k in children(lv, c)
-            if sizes[lv - 1][k] >= min_frac * sizes[lv][c] and score[lv - 1][k] > score[lv][c] + margin
-        ]
-        if not better:
-            return [(lv, c)]
-        out = []
-        for k in better:
-            out += go(lv - 1, k)
-        return out
+            return [keep]
+        kids = [k for k in children(lv, c) if sizes[lv - 1][k] >= min_frac * sizes[lv][c]]
+        better = [k for k in kids if score[lv - 1][k] > ref + margin]
+        if better:
+            out = []
+            for k in better:
+                out += go(lv - 1, k)
+            return out
+        if pass_through and len(kids) == 1 and sizes[lv - 1][kids[0]] >= (1 - min_frac) * sizes[lv][c]:
+            return go(lv - 1, kids[0], keep, ref)  # the same Gaussians one level down: look through
+        return [keep]
 
     order = sorted(range(len(features[L - 1])), key=lambda r: -score[L - 1][r])[:top_roots]
     roots = [r for r in order if sizes[L - 1][r] > min_root_size][:keep_roots]
