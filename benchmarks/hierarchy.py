@@ -8,8 +8,8 @@
         --compare-old /tmp/old_hierarchy --scaling     # the target size; previous code in the same run
 
 Steps: load, prune (MWP, one max-weight pass per view), point features + 6-D KNN, the single traced
-pass per view (all three SAM levels + visibility + edge votes), cut-pursuit superpoints, level
-merging, ROFA lifting from the cached labels. Peak RSS is the kernel's high-water mark reset per
+pass per view (all three SAM levels + visibility + edge votes), cut-pursuit superpoints, their split
+where the masks separate them (``hierarchy.mask_split``; synthetic scenes only), level merging, ROFA lifting from the cached labels. Peak RSS is the kernel's high-water mark reset per
 step (``relags.peak_memory.PeakMemory``). As a reference measured in the same run, one bare max-weight
 rasterisation of a view is timed: the traced pass is compared with it, and with the reference
 implementation's scheme of one rasterisation per use (pruning, reweighting, three merge levels and
@@ -98,6 +98,9 @@ def bench_scene(scene_dir: Path, n_views: int | None) -> dict:
     cache = st.run("trace_pass", lambda: trace_views(sub, cams, views, cfg, None, votes, lcfg.visible_weight))
     d2 = reweight_distances(graph.sqdist, votes.neg, votes.pos, cfg.reweight_neg, cfg.reweight_pos, cfg.reweight_clamp)
     sp = st.run("superpoints", lambda: compute_superpoints(sub, rgb, normals, graph, d2, cfg))
+    from relags.hierarchy.mask_split import split_by_masks
+
+    sp = st.run("mask_split", lambda: split_by_masks(sp, cache, graph.index, cfg.mask_split))
     nbr = knn_points(sub.means, cfg.adj_knn).index
     levels, _ = st.run("merge", lambda: merge_levels(sp, nbr, cache, cfg.thres_connect))
     from relags.hierarchy import Hierarchy

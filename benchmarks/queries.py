@@ -13,7 +13,9 @@ Generates the scenes (once), runs load → graph in-process with the default con
    and over those whose subject class occurs twice in the scene (``disambiguates``), and the share
    where the triplet beats the plain subject text;
 3. text queries: every class present once in the scene, its name by tree search, IoU with the
-   instance; mean per class, and over the instances under 100 Gaussians;
+   instance; mean per class, and over the instances under 100 Gaussians. An object no view sees
+   (the generator can hide one behind furniture: every Gaussian pruned) is named and left out, as
+   is a relation query whose subject no view sees;
 4. 3DSSG triplet Recall@1%/5% under the paper's protocol (``triplet_recall``) and our all-edges
    variant beside it, predicate R@3;
 5. the wall time per scene and the peak RSS.
@@ -76,6 +78,8 @@ def _triplet_rows(sd: Path, art, enc, cfg, tree_search, triplet_search) -> list[
         rc = tree_search(enc.encode([f"{q['subject']} {q['predicate']} {q['object']}"])[0], art.features, art, cfg)
         rs = tree_search(s, art.features, art, cfg)
         gt = lab[i] == 1
+        if not (gt & kept).any():  # a subject no view sees (every Gaussian pruned): nothing can find it
+            continue
         rows.append((int(q["disambiguates"]), _iou(rt.gaussians, gt, kept), _iou(rc.gaussians, gt, kept), _iou(rs.gaussians, gt, kept)))
     return rows
 
@@ -90,6 +94,9 @@ def _text_rows(sd: Path, art, enc, cfg, tree_search) -> list[tuple]:
     for o in objs:
         if cls.count(o["class"]) == 1:
             m = inst == o["id"]
+            if not (m & kept).any():  # no view sees it (every Gaussian pruned): counted, not queried
+                rows.append((o["class"], 0, float("nan")))
+                continue
             r = tree_search(enc.encode([o["class"]])[0], art.features, art, cfg)
             rows.append((o["class"], int((m & kept).sum()), _iou(r.gaussians, m, kept)))
     return rows
@@ -153,6 +160,8 @@ def main() -> None:
     if two.any():
         print(f"  two-instance: triplet vs plain subject text {np.nanmean(b[two, 1]):.3f} vs {np.nanmean(b[two, 3]):.3f};"
               f" triplet better in {np.mean(b[two, 1] > b[two, 3]):.2f}, worse in {np.mean(b[two, 1] < b[two, 3]):.2f}")
+    unseen = [c for c, n, _ in texts if n == 0]
+    texts = [t for t in texts if t[1] > 0]
     per: dict[str, list] = {}
     for c, n, v in texts:
         per.setdefault(c, []).append(v)
@@ -161,6 +170,8 @@ def main() -> None:
           f" worst class {min(per, key=lambda c: np.nanmean(per[c]))} {min(np.nanmean(v) for v in per.values()):.3f};"
           f" objects < 100 Gaussians: {len(small)}, mean IoU {np.nanmean(small) if small else float('nan'):.3f}")
     print("  per class: " + ", ".join(f"{c} {np.nanmean(v):.2f}" for c, v in sorted(per.items())))
+    if unseen:
+        print(f"  left out, no view sees them (every Gaussian pruned): {', '.join(unseen)}")
     mean = lambda key: np.nanmean([d.get(key, np.nan) for d in ssg])  # noqa: E731
     print(f"3DSSG: triplet R@1% {mean(('triplet_recall', 1.0)):.3f} R@5% {mean(('triplet_recall', 5.0)):.3f} (paper protocol);"
           f" all-edges variant R@1% {mean(('triplet_recall_all_edges', 1.0)):.3f} R@5% {mean(('triplet_recall_all_edges', 5.0)):.3f};"

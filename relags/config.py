@@ -73,6 +73,7 @@ class HierarchyConfig:
     small_min_gaussians: int = F(20, "... and fewer than this many Gaussians are merged into a neighbour.")
     blind_share: float = F(0.6, "A top-level cluster no view labels (an object's hidden back or rim) joins the labelled cluster receiving at least this share of its KNN edges to labelled clusters (ours, docs/hierarchy.md); <= 0 turns it off.")
     blind_split_opacity: float = F(0.5, "A blind top-level cluster joins region by region (its level-(L-1) clusters): each region mostly of Gaussians at least this opaque is a unit, the translucent rest (floaters) one more; units with fewer KNN edges to labelled clusters than Gaussians first follow their cluster's opaque units, then vote (ours, docs/hierarchy.md); <= 0 joins whole clusters.")
+    mask_split: int = F(5, "A superpoint is split where the views' masks separate its members: a view's mask holding at least this many of them is a node, nodes of different views sharing half their members one segment, segments one view has as different masks different pieces (ours, docs/hierarchy.md); <= 0 keeps cut pursuit's superpoints.")
     seed: int = F(0, "Seed of the random mask codes.")
 
 

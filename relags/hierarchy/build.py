@@ -18,6 +18,7 @@ from relags.hierarchy.features import splat_normals, view_colors
 from relags.hierarchy.knn import KnnGraph, knn_graph_6d, knn_points
 from relags.hierarchy.merge import merge_levels
 from relags.hierarchy.reweight import EdgeVotes, reweight_distances
+from relags.hierarchy.mask_split import split_by_masks
 from relags.hierarchy.superpoints import cut_pursuit_features, edge_weights, join_isolated, superpoints
 from relags.hierarchy.views import ViewLabels, trace_views
 from relags.scene import Camera, GaussianScene, ViewLanguage
@@ -149,6 +150,10 @@ def build_hierarchy(
     t0 = time.perf_counter()
     sp = compute_superpoints(sub, rgb, normals, graph, d2, cfg)
     t["superpoints"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    sp = split_by_masks(sp, cache, graph.index, cfg.mask_split)
+    t["mask_split"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     gauss_nbr = knn_points(sub.means, cfg.adj_knn).index

@@ -123,13 +123,15 @@ def touching():
     return scene, box, face, cams, cf, pf, keep
 
 
-@pytest.mark.parametrize("trace,floor", [("sum", 0.97), ("dominant", 0.8)])
-def test_touching_boxes_are_kept_apart_by_their_masks(touching, trace, floor):
+@pytest.mark.parametrize("trace,mask_split,floor", [("sum", 0, 0.97), ("dominant", 0, 0.8), ("dominant", 5, 0.97)])
+def test_touching_boxes_are_kept_apart_by_their_masks(touching, trace, mask_split, floor):
     # The price of the dominant trace (docs/hierarchy.md): the boxes' contact faces are seen by no
     # view, so nothing labels them and the reweighting has no votes there; with colours this close
     # the superpoints straddle the contact and 17 % of one box goes with the other (sum: < 3 %).
+    # Splitting superpoints where the masks separate them (hierarchy.mask_split) wins it back.
     scene, box, face, cams, cf, pf, keep = touching
-    h = build_hierarchy(scene, cams, planted_views(scene, cams, box, face, cf, pf), HierarchyConfig(trace=trace), keep=keep)
+    cfg = HierarchyConfig(trace=trace, mask_split=mask_split)
+    h = build_hierarchy(scene, cams, planted_views(scene, cams, box, face, cf, pf), cfg, keep=keep)
     top = h.labels[2]
     big = np.flatnonzero(h.sizes[2] >= 100)
     assert big.size == 2
@@ -142,7 +144,11 @@ def test_touching_boxes_under_one_large_mask_merge_at_the_top_level_only(touchin
     views = planted_views(scene, cams, box, face, cf, pf, top_group=[0, 0])
     h = build_hierarchy(scene, cams, views, HierarchyConfig(), keep=keep)
     big2 = np.flatnonzero(h.sizes[1] >= 100)
-    assert big2.size == 2, "level 2 (one mask per box) keeps the boxes apart"
+    major = [np.bincount(box[h.labels[1] == c], minlength=2) for c in big2]
+    # level 2 (one mask per box) keeps the boxes apart; the contact face no view sees may stay a
+    # cluster of its own there (the mask split keeps it off the other box) until the top level
+    assert {int(m.argmax()) for m in major} == {0, 1}, "level 2 (one mask per box) keeps the boxes apart"
+    assert min(m.max() / m.sum() for m in major) > 0.95
     big3 = np.flatnonzero(h.sizes[2] >= 100)
     assert big3.size == 1 and h.sizes[2][big3[0]] > 0.95 * keep.size, "level 3 (one mask) joins them"
 
