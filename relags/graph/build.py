@@ -111,7 +111,9 @@ def topk_predicates(emb: np.ndarray, pred_emb: np.ndarray, names: Sequence[str],
     """Top-k predicate names and cosines per row of (E, Dr) ``emb``."""
     if len(emb) == 0:
         return [], []
-    sims = emb @ pred_emb.T
+    # float64: a float32 BLAS product's last bits depend on its thread count (a Dask worker's 1
+    # against the client's 2 gave scores 3e-7 apart); rounded to float32 they agree
+    sims = np.asarray(emb, np.float64) @ np.asarray(pred_emb, np.float64).T
     k = min(k, sims.shape[1])
     idx = np.argsort(-sims, axis=1, kind="stable")[:, :k]
     return [[names[j] for j in row] for row in idx], [sims[i, row].astype(np.float32).tolist() for i, row in enumerate(idx)]

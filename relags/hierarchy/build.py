@@ -128,11 +128,7 @@ def build_hierarchy(
     cfg = cfg or HierarchyConfig()
     lift_cfg = lift_cfg or LiftConfig()
     n_in = scene.n
-    keep = np.arange(n_in, dtype=np.int64) if keep is None else np.asarray(keep, np.int64)
-    if keep.size == 0:
-        raise InputError(None, f"no Gaussians to cluster: pruning kept 0 of {n_in}")
-    if keep.ndim != 1 or np.any(np.diff(keep) <= 0) or keep[0] < 0 or keep[-1] >= n_in:
-        raise InputError(None, f"keep must be sorted unique indices into the {n_in} input Gaussians")
+    keep = _checked_keep(keep, n_in)
     sub = scene if keep.size == n_in else scene.subset(keep)
     t: dict[str, float] = {}
 
@@ -167,6 +163,16 @@ def build_hierarchy(
     secs = {k: round(v, 2) for k, v in t.items()}
     log.info("hierarchy: %s clusters per level (%d blind joined), %s", [int(s.size) for s in h.sizes], n_joined, secs)
     return h
+
+
+def _checked_keep(keep, n_in: int) -> np.ndarray:
+    """(K,) int64 kept indices (all when None), or an InputError naming what is wrong with them."""
+    keep = np.arange(n_in, dtype=np.int64) if keep is None else np.asarray(keep, np.int64)
+    if keep.size == 0:
+        raise InputError(None, f"no Gaussians to cluster: pruning kept 0 of {n_in}")
+    if keep.ndim != 1 or np.any(np.diff(keep) <= 0) or keep[0] < 0 or keep[-1] >= n_in:
+        raise InputError(None, f"keep must be sorted unique indices into the {n_in} input Gaussians")
+    return keep
 
 
 def compute_superpoints(sub: GaussianScene, rgb, normals, graph: KnnGraph, d2, cfg: HierarchyConfig) -> np.ndarray:
