@@ -100,7 +100,7 @@ def bench_scene(scene_dir: Path, n_views: int | None) -> dict:
     sp = st.run("superpoints", lambda: compute_superpoints(sub, rgb, normals, graph, d2, cfg))
     from relags.hierarchy.mask_split import split_by_masks
 
-    sp = st.run("mask_split", lambda: split_by_masks(sp, cache, graph.index, cfg.mask_split))
+    sp = st.run("mask_split", lambda: split_by_masks(sp, cache, graph, cfg.mask_split))
     nbr = knn_points(sub.means, cfg.adj_knn).index
     levels, _ = st.run("merge", lambda: merge_levels(sp, nbr, cache, cfg.thres_connect))
     from relags.hierarchy import Hierarchy

@@ -148,7 +148,7 @@ def build_hierarchy(
     t["superpoints"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    sp = split_by_masks(sp, cache, graph.index, cfg.mask_split)
+    sp = split_by_masks(sp, cache, graph, cfg.mask_split)
     t["mask_split"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()

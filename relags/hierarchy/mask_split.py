@@ -30,6 +30,8 @@ import scipy.sparse as sp
 from jaxtyping import Int
 from scipy.sparse.csgraph import connected_components
 
+from relags.hierarchy.knn import KnnGraph, edge_list
+from relags.hierarchy.superpoints import _by_first_appearance, split_disconnected
 from relags.hierarchy.views import ViewLabels
 
 log = logging.getLogger(__name__)
@@ -109,52 +111,47 @@ def _assign(mem: np.ndarray, members: list[np.ndarray], node_group: np.ndarray, 
 
 
 def split_by_masks(
-    superpoints: Int[np.ndarray, "N"], cache: ViewLabels, index: Int[np.ndarray, "N k"], min_members: int = 5, level: int = 0
+    superpoints: Int[np.ndarray, "N"], cache: ViewLabels, graph: KnnGraph, min_members: int = 5, level: int = 0
 ) -> np.ndarray:
     """(N,) int32 superpoints numbered by first appearance, each split where the masks separate it.
 
     Args:
         superpoints: (N,) superpoint ids 0..P−1.
         cache: per-view labels; ``level`` (0 = SAM level s) is used.
-        index: (N, k) KNN graph, −1 padded (the members' neighbours inside their superpoint).
+        graph: the (N, k) KNN graph (the members' neighbours inside their superpoint).
         min_members: a (superpoint, view, mask) node needs this many labelled members; <= 0 returns
             the input unchanged.
     """
-    from relags.hierarchy.superpoints import _by_first_appearance, split_disconnected
-
     ids = np.asarray(superpoints, np.int64)
     if min_members <= 0 or ids.size == 0:
         return np.asarray(superpoints, np.int32)
     node_sp, node_view, members = _nodes(ids, cache, level, min_members)
     out = ids.copy()
     next_id = int(ids.max()) + 1
+    split: list[int] = []
     if node_sp.size:
         pair = node_sp * (int(node_view.max()) + 1) + node_view
         u, c = np.unique(pair, return_counts=True)
         cand = np.unique(u[c >= 2] // (int(node_view.max()) + 1))
+        by_sp, by_node = np.argsort(ids, kind="stable"), np.argsort(node_sp, kind="stable")
+        sp_lo, sp_hi = np.searchsorted(ids[by_sp], cand), np.searchsorted(ids[by_sp], cand, side="right")
+        nd_lo, nd_hi = np.searchsorted(node_sp[by_node], cand), np.searchsorted(node_sp[by_node], cand, side="right")
         local = np.full(ids.size, -1, np.int64)
-        for s in cand:
-            sel = np.flatnonzero(node_sp == s)
-            mem = np.flatnonzero(ids == s)
+        for s, a, b, na, nb in zip(cand, sp_lo, sp_hi, nd_lo, nd_hi):
+            mem, sel = by_sp[a:b], by_node[na:nb]  # sorted members; the nodes in the order _nodes made them
             local[mem] = np.arange(mem.size)
             ng = _groups(node_view[sel], [members[i] for i in sel], local, mem.size)
             if ng.max() == 0:
                 continue
-            g = _assign(mem, [members[i] for i in sel], ng, index)
+            g = _assign(mem, [members[i] for i in sel], ng, graph.index)
+            split.append(int(s))
             for k in range(1, int(g.max()) + 1):
                 if (g == k).any():
                     out[mem[g == k]] = next_id
                     next_id += 1
-    split = out != ids
-    split = np.isin(ids, np.unique(ids[split]))
-    if split.any():  # refine the split superpoints' pieces by connectivity over the KNN edges
-        cc = split_disconnected(out, _knn_edges(index), ids.size)
-        out = np.where(split, cc + next_id, out)
-        log.info("mask split: %d of %d superpoints split", np.unique(ids[split]).size, int(ids.max()) + 1)
+    if split:  # refine the split superpoints' pieces by connectivity over the KNN edges
+        was_split = np.isin(ids, split)
+        cc = split_disconnected(out, edge_list(graph).T, ids.size)
+        out = np.where(was_split, cc + next_id, out)
+        log.info("mask split: %d of %d superpoints split", len(split), int(ids.max()) + 1)
     return _by_first_appearance(out)[0]
-
-
-def _knn_edges(index: np.ndarray) -> np.ndarray:
-    """(E, 2) KNN edges (i, j) over valid entries."""
-    r, c = np.nonzero(index >= 0)
-    return np.stack([r, index[r, c]], axis=1).astype(np.int64)

@@ -50,8 +50,8 @@ def _pillow_on_bed(n_bed=300, n_pillow=60, seed=0):
 
 def test_a_pillow_on_a_bed_of_its_colour_leaves_the_bed_superpoint():
     pts, obj, views = _pillow_on_bed()
-    index = knn_points(pts, 10).index
-    out = split_by_masks(np.zeros(obj.size, np.int64), _cache(views), index, 5)
+    knn = knn_points(pts, 10)
+    out = split_by_masks(np.zeros(obj.size, np.int64), _cache(views), knn, 5)
     seen = np.any([v >= 0 for v in views], axis=0)
     pillow = np.unique(out[seen & (obj == 1)])
     assert pillow.size == 1  # the pillow a view labels is one piece
@@ -63,8 +63,8 @@ def test_a_pillow_on_a_bed_of_its_colour_leaves_the_bed_superpoint():
 def test_masks_one_view_shares_do_not_split():
     pts, obj, views = _pillow_on_bed()
     views[3] = np.where(views[3] >= 0, 7, -1)  # one view sees pillow and bed as one mask
-    index = knn_points(pts, 10).index
-    out = split_by_masks(np.zeros(obj.size, np.int64), _cache(views), index, 5)
+    knn = knn_points(pts, 10)
+    out = split_by_masks(np.zeros(obj.size, np.int64), _cache(views), knn, 5)
     assert np.all(out == 0)
 
 
@@ -73,16 +73,16 @@ def test_parts_no_view_sees_together_are_not_split():
     pts, obj, views = _pillow_on_bed()
     half = pts[:, 0] < 1.0
     views = [np.where(half if v % 2 else ~half, 0, -1).astype(np.int64) for v in range(4)]
-    out = split_by_masks(np.zeros(obj.size, np.int64), _cache(views), knn_points(pts, 10).index, 5)
+    out = split_by_masks(np.zeros(obj.size, np.int64), _cache(views), knn_points(pts, 10), 5)
     assert np.all(out == 0)
 
 
 def test_off_and_small_masks_keep_the_superpoints():
     pts, obj, views = _pillow_on_bed(n_pillow=8)
-    index = knn_points(pts, 10).index
+    knn = knn_points(pts, 10)
     sp = np.zeros(obj.size, np.int64)
-    assert np.all(split_by_masks(sp, _cache(views), index, 0) == 0)
-    assert np.all(split_by_masks(sp, _cache(views), index, 9) == 0)  # the pillow's masks hold under 9
+    assert np.all(split_by_masks(sp, _cache(views), knn, 0) == 0)
+    assert np.all(split_by_masks(sp, _cache(views), knn, 9) == 0)  # the pillow's masks hold under 9
 
 
 @pytest.mark.parametrize("seed", range(12))
@@ -98,10 +98,10 @@ def test_random_superpoints_match_the_loop_reference(seed):
         lab = np.where(pts[:, int(rng.integers(0, 3))] < cut, 0, int(rng.integers(1, 3))) + 3 * (pts[:, 2] > rng.uniform(0.3, 1.2))
         lab[rng.random(n) < rng.uniform(0.1, 0.5)] = -1
         views.append(lab.astype(np.int64))
-    index = knn_points(pts, int(rng.integers(4, 10))).index
+    knn = knn_points(pts, int(rng.integers(4, 10)))
     m = int(rng.integers(2, 8))
-    fast = split_by_masks(sp, _cache(views), index, m)
-    assert _partition(fast) == {tuple(p) for p in split_by_masks_loop(sp, views, index, m)}
+    fast = split_by_masks(sp, _cache(views), knn, m)
+    assert _partition(fast) == {tuple(p) for p in split_by_masks_loop(sp, views, knn.index, m)}
     assert fast.dtype == np.int32 and set(np.unique(fast)) == set(range(int(fast.max()) + 1))
     for piece in _partition(fast):  # pieces nest in the superpoints
         assert np.unique(sp[list(piece)]).size == 1
