@@ -82,7 +82,8 @@ class LiftConfig:
     """Language lifting with ROFA (paper §3.2, ALGORITHMS.md §4)."""
 
     method: str = F("rofa", "'rofa' (outlier-aware) or 'mean' (THGS baseline: normalised sum).")
-    tau_lang: float = F(3.0, "ROFA z-score threshold: keep views with s_i > mean − tau_lang·std.")
+    tau_lang: float = F(3.0, "ROFA z-score threshold: keep views with s_i > centre − tau_lang·spread (lift.rofa_center).")
+    rofa_center: str = F("median", "ROFA's centre and spread of the view scores: 'median' (ours, docs/hierarchy.md: median and 1.4826·MAD, robust when a cluster has few views) or 'mean' (the paper's: mean and std, which rejects nothing from a cluster of 10 views or fewer at tau_lang 3).")
     visible_weight: float = F(1e-4, "A Gaussian is visible in a view when its max weight there is > this.")
     ratio_min: float = F(0.3, "Cluster × mask ratios below this are set to 0.")
     view_weight: str = F("labelled", "A view feature's weight: 'labelled' (ours, docs/hierarchy.md: the cluster's members that the view labels / members) or 'visible' (the paper's: visible members / members).")

@@ -6,7 +6,9 @@ view's feature rows it touches; a view feature is f_m = normalise(R·F) × (labe
 members) (``lift.view_weight='labelled'``, ours; the paper's 'visible' uses visible members /
 members). ROFA scores each of a cluster's view features by its mean cosine to the others and keeps
 those with s_i > μ − τ·σ (σ unbiased; σ = 0 keeps all; one view is kept as is); the feature is the
-normalised mean of the kept ones. The 'mean' baseline (THGS) is normalise(Σ f_m).
+normalised mean of the kept ones. ``lift.rofa_center='median'`` (ours, the default) uses the median
+and 1.4826·MAD of the s_i instead of μ and σ: the paper's statistics are pulled by the outliers they
+look for and reject nothing from a cluster seen by 10 views or fewer. The 'mean' baseline (THGS) is normalise(Σ f_m).
 
 Memory is O(Σ_m nnz(R_m) + Σ_m K_m·D + M·D): no (cluster, view, D) array and no masks × Gaussians
 matrix is built; view features are recomputed from the sparse R_m in each of ROFA's three passes.
@@ -32,6 +34,7 @@ log = logging.getLogger(__name__)
 
 _SIGMA_ZERO = 1e-6
 """σ at or below this counts as 0 (all views kept): rounding must not turn equal scores into outliers."""
+_MAD_TO_SIGMA = 1.4826  # σ of a normal distribution per unit of its median absolute deviation
 
 
 @dataclass(frozen=True, eq=False)
@@ -121,7 +124,7 @@ def view_record(
     return ViewRecord(ucl, R.tocsr(), Fu, scale.astype(np.float64))
 
 
-def rofa(records: Sequence[ViewRecord], m: int, d: int, tau: float = 3.0, method: str = "rofa"):
+def rofa(records: Sequence[ViewRecord], m: int, d: int, tau: float = 3.0, method: str = "rofa", center: str = "mean"):
     """Aggregate per-view features of M clusters (§4).
 
     Args:
@@ -129,6 +132,9 @@ def rofa(records: Sequence[ViewRecord], m: int, d: int, tau: float = 3.0, method
         m: cluster count M; d: feature dim D.
         tau: ROFA's z-score threshold τ_lang.
         method: 'rofa' or 'mean'.
+        center: ROFA's statistics of the s_i: 'mean' (the paper's: keep s_i > μ − τ·σ) or 'median'
+            (ours: keep s_i > median − τ·1.4826·MAD, which still rejects outliers when they are up
+            to half the views; see :func:`_score_spread`).
 
     Returns:
         (M, D) float32 unit features (zero rows where unseen), (M,) int32 views, (M,) int32 kept.
@@ -156,18 +162,55 @@ def rofa(records: Sequence[ViewRecord], m: int, d: int, tau: float = 3.0, method
         scores.append(s)
     cat_c = np.concatenate([r.clusters for r in records]) if records else np.zeros(0, np.int64)
     cat_s = np.concatenate(scores) if scores else np.zeros(0)
-    mu = np.bincount(cat_c, weights=cat_s, minlength=m) / np.maximum(n_views, 1)
-    ss = np.bincount(cat_c, weights=(cat_s - mu[cat_c]) ** 2, minlength=m)
-    sigma = np.sqrt(ss / np.maximum(n_views - 1, 1))
-    sigma[n_views < 2] = 0.0
+    mu, sigma = _score_spread(cat_c, cat_s, n_views, center)
     kept_sum = np.zeros((m, d), np.float64)
     n_kept = np.zeros(m, np.int64)
     for r, s in zip(records, scores):
         c = r.clusters
-        keep = (sigma[c] <= _SIGMA_ZERO) | (s > mu[c] - tau * sigma[c])
+        if center == "median":  # MAD 0: over half the views agree exactly, and the others are outliers
+            keep = s > mu[c] - tau * sigma[c] - _SIGMA_ZERO
+        else:
+            keep = (sigma[c] <= _SIGMA_ZERO) | (s > mu[c] - tau * sigma[c])
         kept_sum[c[keep]] += r.features()[keep]
         n_kept[c[keep]] += 1
     return _unit(kept_sum), n_views.astype(np.int32), n_kept.astype(np.int32)
+
+
+def _score_spread(cat_c: np.ndarray, cat_s: np.ndarray, n_views: np.ndarray, center: str):
+    """Per cluster, the centre and spread of its views' scores s_i (σ = 0 where under 2 views).
+
+    'mean': μ and the unbiased σ (the paper's). With n views one outlier's z-score is at most
+    (n − 1)/√n, so at τ = 3 nothing is ever rejected from a cluster seen by 10 views or fewer.
+    'median' (ours): the median and 1.4826·MAD, which equal μ and σ for normally distributed scores
+    (the paper's many-view regime) and are not pulled by the outliers themselves.
+    """
+    m = n_views.size
+    if center == "mean":
+        mu = np.bincount(cat_c, weights=cat_s, minlength=m) / np.maximum(n_views, 1)
+        ss = np.bincount(cat_c, weights=(cat_s - mu[cat_c]) ** 2, minlength=m)
+        sigma = np.sqrt(ss / np.maximum(n_views - 1, 1))
+    elif center == "median":
+        mu = _group_median(cat_c, cat_s, n_views)
+        sigma = _MAD_TO_SIGMA * _group_median(cat_c, np.abs(cat_s - mu[cat_c]), n_views)
+    else:
+        raise InputError(None, f"lift.rofa_center must be 'mean' or 'median', got {center!r}")
+    sigma[n_views < 2] = 0.0
+    return mu, sigma
+
+
+def _group_median(groups: np.ndarray, values: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """(M,) median of ``values`` per group id (0 where a group is empty); ``counts`` the group sizes."""
+    out = np.zeros(counts.size, np.float64)
+    if values.size == 0:
+        return out
+    order = np.lexsort((values, groups))
+    v = values[order]
+    start = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    has = counts > 0
+    lo = start[has] + (counts[has] - 1) // 2
+    hi = start[has] + counts[has] // 2
+    out[has] = 0.5 * (v[lo] + v[hi])
+    return out
 
 
 def baseline_cosine(records: Sequence[ViewRecord], features: np.ndarray) -> np.ndarray:
@@ -221,6 +264,8 @@ def aggregate_features(
     cfg = cfg or LiftConfig()
     if cfg.method not in ("rofa", "mean"):
         raise InputError(None, f"lift.method must be 'rofa' or 'mean', got {cfg.method!r}")
+    if cfg.rofa_center not in ("mean", "median"):
+        raise InputError(None, f"lift.rofa_center must be 'mean' or 'median', got {cfg.rofa_center!r}")
     cache = _cache_for(scene, cameras, views, hierarchy, cfg, hierarchy_cfg, render_cfg)
     keep = hierarchy.keep
     n_levels = hierarchy.n_levels
@@ -242,7 +287,7 @@ def aggregate_features(
     dim = dim or 0
     feats, nv, nk, cos = [], [], [], []
     for li in range(n_levels):
-        f, a, b = rofa(records[li], members[li].size, dim, cfg.tau_lang, cfg.method)
+        f, a, b = rofa(records[li], members[li].size, dim, cfg.tau_lang, cfg.method, cfg.rofa_center)
         feats.append(f)
         nv.append(a)
         nk.append(b)

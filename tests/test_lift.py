@@ -79,12 +79,13 @@ def _random_records(rng, m, d, n_views, p_seen=0.7):
     return recs
 
 
-@pytest.mark.parametrize("seed,tau", [(0, 3.0), (1, 1.0), (2, 0.5)])
-def test_rofa_and_mean_match_the_loop_references(seed, tau):
+@pytest.mark.parametrize("center", ["mean", "median"])
+@pytest.mark.parametrize("seed,tau", [(0, 3.0), (1, 1.0), (2, 0.5), (3, 3.0)])
+def test_rofa_and_mean_match_the_loop_references(seed, tau, center):
     rng = np.random.default_rng(seed)
     m, d = 15, 6
-    recs = _random_records(rng, m, d, 9)
-    feats, nv, nk = rofa(recs, m, d, tau, "rofa")
+    recs = _random_records(rng, m, d, 9 if seed < 3 else 4)
+    feats, nv, nk = rofa(recs, m, d, tau, "rofa", center)
     fmean, nvm, nkm = rofa(recs, m, d, tau, "mean")
     per = {c: [] for c in range(m)}
     for r in recs:
@@ -96,7 +97,7 @@ def test_rofa_and_mean_match_the_loop_references(seed, tau):
         if not per[c]:
             np.testing.assert_array_equal(feats[c], 0)
             continue
-        ref, kept = rofa_loop(per[c], tau)
+        ref, kept = rofa_loop(per[c], tau, center)
         np.testing.assert_allclose(feats[c], ref, rtol=1e-5, atol=1e-6)
         assert nk[c] == kept
         dropped += nv[c] - kept
@@ -127,21 +128,51 @@ def test_rofa_is_closer_to_the_true_feature_than_the_mean_with_planted_outliers(
     assert err_rofa < 0.6 * err_mean
 
 
-def test_rofa_equals_the_mean_without_outliers_and_keeps_all_when_sigma_is_zero():
+def test_median_rofa_rejects_outliers_among_few_views_where_the_papers_statistics_cannot():
+    # 4 good views of a window and 3 outlier views, each labelling it as a different class (the
+    # case of a window seen by 7 views in a generated room): one outlier's z-score under μ and σ is
+    # at most 6/√7 ≈ 2.27 < 3, so the paper's statistics keep all 7; the median and MAD reject the 3.
+    rng = np.random.default_rng(7)
+    true = unit(rng.normal(size=16))
+    outs = [unit(rng.normal(size=16)) for _ in range(3)]
+    recs = _planted_records(true, outs, rng, n_good=4, noise=0.1)
+    f_mean, nv, nk_mean = rofa(recs, 1, 16, 3.0, "rofa", "mean")
+    f_med, _, nk_med = rofa(recs, 1, 16, 3.0, "rofa", "median")
+    assert nv[0] == 7 and nk_mean[0] == 7 and nk_med[0] == 4
+    np.testing.assert_allclose(f_med[0], mean_loop([r.F[0] for r in recs[:4]]), atol=1e-6)
+    assert 1 - float(f_med[0] @ true) < 0.3 * (1 - float(f_mean[0] @ true))
+
+
+def test_median_and_mean_rofa_agree_on_many_views_without_outliers():
+    rng = np.random.default_rng(8)
+    true = unit(rng.normal(size=16))
+    recs = _planted_records(true, [], rng, n_good=200, noise=0.05)
+    f_mean, nv, nk_mean = rofa(recs, 1, 16, 3.0, "rofa", "mean")
+    f_med, _, nk_med = rofa(recs, 1, 16, 3.0, "rofa", "median")
+    assert nv[0] == 200 and abs(int(nk_mean[0]) - int(nk_med[0])) <= 3
+    assert float(f_med[0] @ f_mean[0]) > 1 - 1e-5
+
+
+@pytest.mark.parametrize("center", ["mean", "median"])
+def test_rofa_equals_the_mean_without_outliers_and_keeps_all_when_sigma_is_zero(center):
     rng = np.random.default_rng(6)
     true = unit(rng.normal(size=16))
     recs = _planted_records(true, [], rng, noise=0.05)
-    f_rofa, nv, nk = rofa(recs, 1, 16, 3.0, "rofa")
+    f_rofa, nv, nk = rofa(recs, 1, 16, 3.0, "rofa", center)
     f_mean, _, _ = rofa(recs, 1, 16, 3.0, "mean")
-    assert nk[0] == nv[0] == 12
-    np.testing.assert_allclose(f_rofa, f_mean, atol=1e-6)
+    if center == "mean":
+        assert nk[0] == nv[0] == 12
+        np.testing.assert_allclose(f_rofa, f_mean, atol=1e-6)
+    else:  # the scores' left tail is long (a noisier view lowers its own s): the MAD may cut its end
+        assert nv[0] == 12 and nk[0] >= 11
+        assert float(f_rofa[0] @ f_mean[0]) > 1 - 1e-3
     # Two views: σ = 0 always; the reference kept only the argmax view, ours keeps both.
     two = _planted_records(true, [], rng, n_good=2, noise=0.3)
-    f2, nv2, nk2 = rofa(two, 1, 16, 3.0, "rofa")
+    f2, nv2, nk2 = rofa(two, 1, 16, 3.0, "rofa", center)
     assert nv2[0] == nk2[0] == 2
     np.testing.assert_allclose(f2[0], mean_loop([r.F[0] for r in two]), atol=1e-6)
     one = two[:1]
-    f1, _, nk1 = rofa(one, 1, 16, 3.0, "rofa")
+    f1, _, nk1 = rofa(one, 1, 16, 3.0, "rofa", center)
     np.testing.assert_allclose(f1[0], one[0].F[0], atol=1e-6)
     assert nk1[0] == 1
 
@@ -202,6 +233,8 @@ def test_an_unknown_method_is_an_input_error(boxes):
     scene, _, cams, clean, _, h, _ = boxes
     with pytest.raises(InputError, match="lift.method"):
         aggregate_features(scene, cams, clean, h, LiftConfig(method="median"))
+    with pytest.raises(InputError, match="lift.rofa_center"):
+        aggregate_features(scene, cams, clean, h, LiftConfig(rofa_center="mode"))
 
 
 def _changed_exactly_where_views_were_rejected(r, m):
@@ -230,7 +263,8 @@ def test_rofa_changes_exactly_the_clusters_whose_planted_outlier_view_it_rejects
 
 
 @pytest.mark.slow
-def test_rofa_changes_exactly_the_clusters_with_rejected_views_on_a_generated_scene(tmp_path):
+@pytest.mark.parametrize("center", ["mean", "median"])
+def test_rofa_changes_exactly_the_clusters_with_rejected_views_on_a_generated_scene(tmp_path, center):
     # the demo's size (24 views): clusters seen in >= 11 views, where τ_lang = 3 can reject one
     from relags.synth.synthetic import generate_dataset
     from relags.eval.diagnostics import rofa_stats
@@ -244,12 +278,13 @@ def test_rofa_changes_exactly_the_clusters_with_rejected_views_on_a_generated_sc
     cams = read_cameras(d / "model" / "cameras.json")
     views = read_language_features(d / "source" / "language_features", [c.name for c in cams])
     h = build_hierarchy(scene, cams, views, HierarchyConfig(), keep=prune_gaussians(scene, cams, PruneConfig()).kept)
-    r = aggregate_features(scene, cams, views, h, LiftConfig(method="rofa"))
+    r = aggregate_features(scene, cams, views, h, LiftConfig(method="rofa", rofa_center=center))
     m = aggregate_features(scene, cams, views, h, LiftConfig(method="mean"))
     n_changed = _changed_exactly_where_views_were_rejected(r, m)
     stats = rofa_stats(r.n_views, r.n_views_kept, r.baseline_cos, 3.0)
     assert n_changed > 0 and stats["rofa_changed_clusters"] == n_changed
     assert stats["rofa_rejected_views"] == sum(int((a - b).sum()) for a, b in zip(r.n_views, r.n_views_kept))
-    # nothing is rejected from a cluster with fewer views than τ_lang = 3 allows
-    for li in range(3):
-        assert (r.n_views_kept[li] == r.n_views[li])[r.n_views[li] < 11].all()
+    # the paper's statistics reject nothing from a cluster with fewer views than τ_lang = 3 allows;
+    # the median and MAD do
+    few = [(r.n_views_kept[li] < r.n_views[li])[r.n_views[li] < 11] for li in range(3)]
+    assert (not any(f.any() for f in few)) if center == "mean" else any(f.any() for f in few)

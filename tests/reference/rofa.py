@@ -32,8 +32,15 @@ def view_features_loop(clusters, labels, visible, F, ratio_min=0.3, weight="visi
     return out
 
 
-def rofa_loop(feats, tau=3.0):
-    """(feature, kept count) from a cluster's list of view features."""
+def _median(xs):
+    xs = sorted(xs)
+    n = len(xs)
+    return xs[n // 2] if n % 2 else 0.5 * (xs[n // 2 - 1] + xs[n // 2])
+
+
+def rofa_loop(feats, tau=3.0, center="mean"):
+    """(feature, kept count) from a cluster's list of view features; ``center='median'``: the
+    median and 1.4826 × the median absolute deviation of the scores instead of their mean and std."""
     n = len(feats)
     if n == 0:
         return None, 0
@@ -44,9 +51,16 @@ def rofa_loop(feats, tau=3.0):
         s = []
         for i in range(n):
             s.append(sum(float(units[i] @ units[j]) for j in range(n) if j != i) / (n - 1))
-        mu = sum(s) / n
-        sigma = math.sqrt(sum((x - mu) ** 2 for x in s) / (n - 1))
-        keep = list(range(n)) if sigma <= 1e-6 else [i for i in range(n) if s[i] > mu - tau * sigma]
+        if center == "median":
+            mu = _median(s)
+            sigma = 1.4826 * _median([abs(x - mu) for x in s])
+        else:
+            mu = sum(s) / n
+            sigma = math.sqrt(sum((x - mu) ** 2 for x in s) / (n - 1))
+        if center == "median":  # a zero MAD rejects whatever differs from the agreeing majority
+            keep = [i for i in range(n) if s[i] > mu - tau * sigma - 1e-6]
+        else:
+            keep = list(range(n)) if sigma <= 1e-6 else [i for i in range(n) if s[i] > mu - tau * sigma]
     total = sum(feats[i] for i in keep)
     return total / math.sqrt(float(total @ total)), len(keep)
 
