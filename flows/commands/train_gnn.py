@@ -97,7 +97,8 @@ def lift_rules() -> dict:
     """The default config's lifting rule that decides the processed scenes' node features."""
     from relags.config import RunConfig
 
-    return {"view_weight": RunConfig().lift.view_weight}
+    lift = RunConfig().lift
+    return {"view_weight": lift.view_weight, "rofa_center": lift.rofa_center}
 
 
 def hierarchy_rules() -> dict:

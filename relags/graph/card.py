@@ -6,6 +6,9 @@ import json
 from pathlib import Path
 
 
+# The lifting rules before they became settings (the paper's); a model.json that records none used these.
+_PAPER_LIFT = {"view_weight": "visible", "rofa_center": "mean"}
+
 def pooled(rec: dict, names, k: int) -> float:
     """Count-weighted R@k over the given predicates (nan when none occurs)."""
     num = den = 0.0
@@ -61,7 +64,8 @@ def _features_lines(meta: dict, data: dict, cfg: dict) -> list[str]:
            f"(noise {cfg['feature_noise']}), renormalised — NOT features lifted from images."]),
         *([f"- Hierarchy of those scenes: " + ", ".join(f"`hierarchy.{k}={v}`" for k, v in data["hierarchy"].items())
            + " (docs/hierarchy.md); a model trained on other clusters meets a domain gap."] if data.get("hierarchy") else []),
-        *([f"- Node features of those scenes lifted with `lift.view_weight={data.get('lift', {}).get('view_weight', 'visible')}`"
+        *(["- Node features of those scenes lifted with "
+           + ", ".join(f"`lift.{k}={v}`" for k, v in {**_PAPER_LIFT, **data.get("lift", {})}.items())
            + ("" if "lift" in data else " (models from before that setting record none; it was the only rule then)")
            + " (docs/hierarchy.md)."] if data.get("processed") else []),
         f"- Geometry frame: `{meta.get('geometry_frame', 'world')}`"

@@ -35,11 +35,13 @@ def test_the_card_names_the_lifting_rule_of_its_processed_training_scenes():
     from relags.config import RunConfig
 
     meta = json.loads(SHIPPED_MODEL.with_suffix(".json").read_text())
-    assert lift_rules() == {"view_weight": RunConfig().lift.view_weight}
-    # the shipped model was trained on features lifted with the paper's visible-share weights
-    assert meta["training"]["data"]["lift"] == {"view_weight": "visible"}
-    assert "- Node features of those scenes lifted with `lift.view_weight=visible` (docs/hierarchy.md)." in render_model_card(meta)
+    lift = RunConfig().lift
+    assert lift_rules() == {"view_weight": lift.view_weight, "rofa_center": lift.rofa_center}
+    # the shipped model was trained on features lifted with the paper's visible-share weights and ROFA
+    assert meta["training"]["data"]["lift"] == {"view_weight": "visible", "rofa_center": "mean"}
+    paper = "lifted with `lift.view_weight=visible`, `lift.rofa_center=mean`"
+    assert f"- Node features of those scenes {paper} (docs/hierarchy.md)." in render_model_card(meta)
     meta["training"]["data"].pop("lift")
-    assert "lifted with `lift.view_weight=visible` (models from before that setting record none" in render_model_card(meta)
+    assert f"{paper} (models from before that setting record none" in render_model_card(meta)
     meta["training"]["data"]["lift"] = lift_rules()
-    assert f"lifted with `lift.view_weight={RunConfig().lift.view_weight}` (docs" in render_model_card(meta)
+    assert f"lifted with `lift.view_weight={lift.view_weight}`, `lift.rofa_center={lift.rofa_center}` (docs" in render_model_card(meta)
