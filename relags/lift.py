@@ -141,11 +141,13 @@ def rofa(records: Sequence[ViewRecord], m: int, d: int, tau: float = 3.0, method
     """
     n_views = np.zeros(m, np.int64)
     total = np.zeros((m, d), np.float64)
+    wsum = np.zeros(m, np.float64)
     for r in records:
         n_views[r.clusters] += 1
         f = r.features()
-        if method == "mean":
+        if method == "mean" or center == "median":
             total[r.clusters] += f
+            wsum[r.clusters] += np.linalg.norm(f, axis=1)
         else:
             total[r.clusters] += f / np.linalg.norm(f, axis=1, keepdims=True)
     if method == "mean":
@@ -158,7 +160,12 @@ def rofa(records: Sequence[ViewRecord], m: int, d: int, tau: float = 3.0, method
         f = r.features()
         u = f / np.linalg.norm(f, axis=1, keepdims=True)
         nv = n_views[r.clusters]
-        s = (np.einsum("nd,nd->n", u, total[r.clusters]) - 1.0) / np.maximum(nv - 1, 1)
+        if center == "median":  # the others weighted as they count in the feature: Σ_j≠i w_j cos / Σ_j≠i w_j
+            w = np.linalg.norm(f, axis=1)
+            rest = wsum[r.clusters] - w
+            s = (np.einsum("nd,nd->n", u, total[r.clusters]) - w) / np.where(rest > 0, rest, 1.0)
+        else:
+            s = (np.einsum("nd,nd->n", u, total[r.clusters]) - 1.0) / np.maximum(nv - 1, 1)
         scores.append(s)
     cat_c = np.concatenate([r.clusters for r in records]) if records else np.zeros(0, np.int64)
     cat_s = np.concatenate(scores) if scores else np.zeros(0)
