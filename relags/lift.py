@@ -7,8 +7,10 @@ members) (``lift.view_weight='labelled'``, ours; the paper's 'visible' uses visi
 members). ROFA scores each of a cluster's view features by its mean cosine to the others and keeps
 those with s_i > μ − τ·σ (σ unbiased; σ = 0 keeps all; one view is kept as is); the feature is the
 normalised mean of the kept ones. ``lift.rofa_center='median'`` (ours, the default) uses the median
-and 1.4826·MAD of the s_i instead of μ and σ: the paper's statistics are pulled by the outliers they
-look for and reject nothing from a cluster seen by 10 views or fewer. The 'mean' baseline (THGS) is normalise(Σ f_m).
+and 1.4826·MAD of the s_i instead of μ and σ (the paper's statistics are pulled by the outliers they
+look for and reject nothing from a cluster seen by 10 views or fewer), and weights the other views
+in s_i by their share, as in the feature (a view labelling 1 rim Gaussian does not vote as much as
+one labelling the object). The 'mean' baseline (THGS) is normalise(Σ f_m).
 
 Memory is O(Σ_m nnz(R_m) + Σ_m K_m·D + M·D): no (cluster, view, D) array and no masks × Gaussians
 matrix is built; view features are recomputed from the sparse R_m in each of ROFA's three passes.
@@ -132,9 +134,10 @@ def rofa(records: Sequence[ViewRecord], m: int, d: int, tau: float = 3.0, method
         m: cluster count M; d: feature dim D.
         tau: ROFA's z-score threshold τ_lang.
         method: 'rofa' or 'mean'.
-        center: ROFA's statistics of the s_i: 'mean' (the paper's: keep s_i > μ − τ·σ) or 'median'
-            (ours: keep s_i > median − τ·1.4826·MAD, which still rejects outliers when they are up
-            to half the views; see :func:`_score_spread`).
+        center: ROFA's statistics: 'mean' (the paper's: s_i the mean cosine to the other views,
+            keep s_i > μ − τ·σ) or 'median' (ours: s_i the cosine to the others weighted by their
+            share, as they count in the feature; keep s_i > median − τ·1.4826·MAD, which still
+            rejects outliers when they are up to half the views; see :func:`_score_spread`).
 
     Returns:
         (M, D) float32 unit features (zero rows where unseen), (M,) int32 views, (M,) int32 kept.

@@ -143,6 +143,22 @@ def test_median_rofa_rejects_outliers_among_few_views_where_the_papers_statistic
     assert 1 - float(f_med[0] @ true) < 0.3 * (1 - float(f_mean[0] @ true))
 
 
+def test_median_rofa_weighs_the_other_views_by_their_share_so_rim_views_do_not_outvote():
+    # A clock (102 Gaussians; seed 2626 has the case with two rim views): two views label 18 and 27 of
+    # it with its own mask, one labels 30 as "cup" (an outlier view), four label 1–2 rim Gaussians
+    # with the wall's mask. Counting each other view once, the four wall views agree, hold the
+    # median, and reject the clock's own views (the feature is the wall's); weighted by their shares
+    # they barely count, and only the cup view is rejected.
+    clock, cup, wall = np.eye(3)
+    views = [(clock, 18), (clock, 27), (cup, 30), (wall, 1), (wall, 2), (wall, 1), (wall, 2)]
+    recs = [ViewRecord(np.array([0]), sp.csr_matrix(np.ones((1, 1))), unit(f + 0.3)[None], np.array([n / 102]))
+            for f, n in views]
+    f, nv, nk = rofa(recs, 1, 3, 3.0, "rofa", "median")
+    ref, kept = rofa_loop([r.features()[0] for r in recs], 3.0, "median")
+    np.testing.assert_allclose(f[0], ref, atol=1e-6)
+    assert nk[0] == kept == 6 and float(f[0] @ unit(clock + 0.3)) > 0.99 > float(f[0] @ unit(wall + 0.3)) + 0.3
+
+
 def test_median_and_mean_rofa_agree_on_many_views_without_outliers():
     rng = np.random.default_rng(8)
     true = unit(rng.normal(size=16))

@@ -39,8 +39,9 @@ def _median(xs):
 
 
 def rofa_loop(feats, tau=3.0, center="mean"):
-    """(feature, kept count) from a cluster's list of view features; ``center='median'``: the
-    median and 1.4826 × the median absolute deviation of the scores instead of their mean and std."""
+    """(feature, kept count) from a cluster's list of view features; ``center='median'``: each view's
+    score is its cosine to the others weighted by their norms (their weight in the feature), judged
+    by the median and 1.4826 × the median absolute deviation of the scores instead of mean and std."""
     n = len(feats)
     if n == 0:
         return None, 0
@@ -48,9 +49,12 @@ def rofa_loop(feats, tau=3.0, center="mean"):
         keep = [0]
     else:
         units = [f / math.sqrt(float(f @ f)) for f in feats]
+        # the paper's: each other view counts once; median: as much as it counts in the feature (its norm)
+        w = [math.sqrt(float(f @ f)) if center == "median" else 1.0 for f in feats]
         s = []
         for i in range(n):
-            s.append(sum(float(units[i] @ units[j]) for j in range(n) if j != i) / (n - 1))
+            rest = sum(w[j] for j in range(n) if j != i)
+            s.append(sum(w[j] * float(units[i] @ units[j]) for j in range(n) if j != i) / rest)
         if center == "median":
             mu = _median(s)
             sigma = 1.4826 * _median([abs(x - mu) for x in s])
