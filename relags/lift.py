@@ -37,6 +37,9 @@ log = logging.getLogger(__name__)
 _SIGMA_ZERO = 1e-6
 """σ at or below this counts as 0 (all views kept): rounding must not turn equal scores into outliers."""
 _MAD_TO_SIGMA = 1.4826  # σ of a normal distribution per unit of its median absolute deviation
+_MEDIAN_MIN_VIEWS = 4
+"""The median ROFA keeps every view of a cluster seen by fewer: of 3 views that all disagree (two
+outliers and the object's own), the median and MAD would still reject one, as likely the right one."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -178,7 +181,7 @@ def rofa(records: Sequence[ViewRecord], m: int, d: int, tau: float = 3.0, method
     for r, s in zip(records, scores):
         c = r.clusters
         if center == "median":  # MAD 0: over half the views agree exactly, and the others are outliers
-            keep = s > mu[c] - tau * sigma[c] - _SIGMA_ZERO
+            keep = (n_views[c] < _MEDIAN_MIN_VIEWS) | (s > mu[c] - tau * sigma[c] - _SIGMA_ZERO)
         else:
             keep = (sigma[c] <= _SIGMA_ZERO) | (s > mu[c] - tau * sigma[c])
         kept_sum[c[keep]] += r.features()[keep]

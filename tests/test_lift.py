@@ -159,6 +159,20 @@ def test_median_rofa_weighs_the_other_views_by_their_share_so_rim_views_do_not_o
     assert nk[0] == kept == 6 and float(f[0] @ unit(clock + 0.3)) > 0.99 > float(f[0] @ unit(wall + 0.3)) + 0.3
 
 
+def test_median_rofa_keeps_all_of_three_views_that_disagree():
+    # A clock fragment seen by 3 views (seed 808): two outlier views ("pillow", "trash can") and its
+    # own. The MAD of 3 scores is one gap; judged by it, one view would go, and the fragment would
+    # answer "pillow". Under 4 views the median ROFA keeps them all, as the paper's statistics do.
+    # The two outlier features are nearer each other (cos 0.60) than the clock's (0.26 to both), so
+    # the clock's own view scores lowest, 0.17 below two equal scores (MAD 0).
+    pillow, trash, clock = unit(np.array([1.0, 0.5, 0.0])), unit(np.array([1.0, -0.5, 0.0])), unit(np.array([0.3, 0.0, 1.0]))
+    recs = [ViewRecord(np.array([0]), sp.csr_matrix(np.ones((1, 1))), f[None], np.array([4 / 36])) for f in (pillow, trash, clock)]
+    f, nv, nk = rofa(recs, 1, 3, 3.0, "rofa", "median")
+    assert nv[0] == nk[0] == 3
+    np.testing.assert_allclose(f[0], mean_loop([r.features()[0] for r in recs]), atol=1e-6)
+    assert rofa_loop([r.features()[0] for r in recs], 3.0, "median")[1] == 3
+
+
 def test_median_and_mean_rofa_agree_on_many_views_without_outliers():
     rng = np.random.default_rng(8)
     true = unit(rng.normal(size=16))

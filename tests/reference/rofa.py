@@ -61,7 +61,9 @@ def rofa_loop(feats, tau=3.0, center="mean"):
         else:
             mu = sum(s) / n
             sigma = math.sqrt(sum((x - mu) ** 2 for x in s) / (n - 1))
-        if center == "median":  # a zero MAD rejects whatever differs from the agreeing majority
+        if center == "median" and n < 4:  # 3 views: no consensus to judge by
+            keep = list(range(n))
+        elif center == "median":  # a zero MAD rejects whatever differs from the agreeing majority
             keep = [i for i in range(n) if s[i] > mu - tau * sigma - 1e-6]
         else:
             keep = list(range(n)) if sigma <= 1e-6 else [i for i in range(n) if s[i] > mu - tau * sigma]
