@@ -326,7 +326,7 @@ def bench_cpu_parts(n: int, n_views: int, cells=(12, 8, 4), seed: int = 0, old_d
     levels, _ = st.run("merge", lambda: merge_levels(sp, nbr, cache, cfg.thres_connect))
     h = Hierarchy.from_levels(levels, n)
 
-    def lift():
+    def lift_records():
         out = []
         for li in range(3):
             cl = h.labels[li].astype(np.int64)
@@ -337,10 +337,13 @@ def bench_cpu_parts(n: int, n_views: int, cells=(12, 8, 4), seed: int = 0, old_d
                 r = view_record(*cache.labelled(li, v), cl, members, vc, feats[v][li], lcfg.ratio_min)
                 if r is not None:
                     recs.append(r)
-            out.append(rofa(recs, members.size, 16, lcfg.tau_lang))
+            out.append((recs, members.size))
         return out
 
-    st.run("lift_rofa", lift)
+    per_level = st.run("lift_records", lift_records)
+    # ROFA on the same records: the default (median and MAD) and the paper's mean and σ, same run
+    st.run("lift_rofa", lambda: [rofa(recs, m, 16, lcfg.tau_lang, "rofa", lcfg.rofa_center) for recs, m in per_level])
+    st.run("lift_rofa_paper", lambda: [rofa(recs, m, 16, lcfg.tau_lang, "rofa", "mean") for recs, m in per_level])
     cache_mb = sum(a.nbytes for lv in idx for a in lv) + sum(a.nbytes for lv in lab for a in lv)
     res = {
         "mode": "cpu-parts (planted traces, no rasteriser)",

@@ -146,8 +146,8 @@ def rofa(records: Sequence[ViewRecord], m: int, d: int, tau: float = 3.0, method
         (M, D) float32 unit features (zero rows where unseen), (M,) int32 views, (M,) int32 kept.
     """
     n_views = np.zeros(m, np.int64)
-    total = np.zeros((m, d), np.float64)
-    wsum = np.zeros(m, np.float64)
+    total = np.zeros((m, d), np.float64)  # Σ f_j (the mean; median ROFA) or Σ unit(f_j) (the paper's ROFA)
+    wsum = np.zeros(m, np.float64)  # Σ ‖f_j‖, for median ROFA's weighted scores
     for r in records:
         n_views[r.clusters] += 1
         f = r.features()
@@ -164,10 +164,10 @@ def rofa(records: Sequence[ViewRecord], m: int, d: int, tau: float = 3.0, method
     scores = []
     for r in records:
         f = r.features()
-        u = f / np.linalg.norm(f, axis=1, keepdims=True)
+        w = np.linalg.norm(f, axis=1)
+        u = f / w[:, None]
         nv = n_views[r.clusters]
         if center == "median":  # the others weighted as they count in the feature: Σ_j≠i w_j cos / Σ_j≠i w_j
-            w = np.linalg.norm(f, axis=1)
             rest = wsum[r.clusters] - w
             s = (np.einsum("nd,nd->n", u, total[r.clusters]) - w) / np.where(rest > 0, rest, 1.0)
         else:

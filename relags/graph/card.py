@@ -9,6 +9,7 @@ from pathlib import Path
 # The lifting rules before they became settings (the paper's); a model.json that records none used these.
 _PAPER_LIFT = {"view_weight": "visible", "rofa_center": "mean"}
 
+
 def pooled(rec: dict, names, k: int) -> float:
     """Count-weighted R@k over the given predicates (nan when none occurs)."""
     num = den = 0.0
