@@ -22,6 +22,7 @@ from jaxtyping import Bool, Float, Int
 from scipy.spatial import cKDTree
 
 from relags.config import HierarchyConfig
+from relags.errors import ConfigError
 from relags.hierarchy.knn import KnnGraph, knn_space
 
 
@@ -211,12 +212,18 @@ def _follow(joined, top, labelled, opaque) -> tuple[np.ndarray, int]:
 def join_blind_top(top, means, rgb, graph: KnnGraph, top_idx_per_view, cfg: HierarchyConfig, below=None, opacities=None) -> tuple[np.ndarray, int]:
     """The last level with its blind clusters joined, and their count: :func:`join_blind` over the
     hierarchy's KNN graph and space (``means``, ``rgb``), a Gaussian counting as labelled when one
-    of ``top_idx_per_view`` (the last level's labelled Gaussians per view) holds it. With
+    of ``top_idx_per_view`` (the last level's labelled Gaussians per view) holds it. A unit with no
+    edge to a labelled cluster votes with its Gaussians' nearest Gaussians outside the blind clusters
+    by position when ``cfg.blind_nearest == 'position'`` (ours): such a unit has no edge because its
+    colour differs from everything around it (a clock's dark hands on a white face), and in the
+    KNN space that colour gap, not where it lies, picks the nearest Gaussians. With
     ``below`` (the level under the last) and ``cfg.blind_split_opacity`` > 0, blind clusters join
     region by region, a region counting as opaque when most of its Gaussians have an opacity of at
     least that (:func:`join_blind_split`; ``opacities`` None counts every region as opaque)."""
     seen = labelled_anywhere(len(top), top_idx_per_view)
-    points = knn_space(means, rgb, cfg.knn_color_weight)
+    if cfg.blind_nearest not in ("position", "knn"):
+        raise ConfigError(None, f"hierarchy.blind_nearest must be 'position' or 'knn', got {cfg.blind_nearest!r}")
+    points = np.asarray(means, np.float64) if cfg.blind_nearest == "position" else knn_space(means, rgb, cfg.knn_color_weight)
     if cfg.blind_split_opacity > 0 and below is not None:
         solid = None if opacities is None else np.asarray(opacities) >= cfg.blind_split_opacity
         return join_blind_split(top, below, graph, points, seen, cfg.blind_share, solid)

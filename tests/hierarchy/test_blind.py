@@ -14,8 +14,9 @@ from reference.hierarchy_blind import join_blind_loop, join_blind_split_loop  # 
 
 from relags.config import HierarchyConfig  # noqa: E402
 from relags.hierarchy import build_hierarchy  # noqa: E402
-from relags.hierarchy.blind import join_blind, join_blind_split, labelled_anywhere, split_blind  # noqa: E402
-from relags.hierarchy.knn import KnnGraph, knn_points  # noqa: E402
+from relags.hierarchy.blind import join_blind, join_blind_split, join_blind_top, labelled_anywhere, split_blind  # noqa: E402
+from relags.errors import ConfigError  # noqa: E402
+from relags.hierarchy.knn import KnnGraph, knn_graph_6d, knn_points  # noqa: E402
 from relags.references.scenes import SH_C0, boxes_scene, langsplat_view, look_at, masks_from_ids, unit  # noqa: E402
 from relags.render import rasterize  # noqa: E402
 from relags.scene import Camera  # noqa: E402
@@ -114,6 +115,39 @@ def test_a_region_with_few_edges_of_its_own_follows_the_rest_of_its_cluster():
     out, n = join_blind_split(top, below, graph, pts, seen, 0.6, solid)
     np.testing.assert_array_equal(out, [0, 0, 0, 0, 1, 1, 1, 1, 0, 0])
     np.testing.assert_array_equal(join_blind_split_loop(top, below, index, pts, seen, 0.6, solid)[0], out)
+
+
+def clock_hands_scene():
+    """A white clock face (cluster 0, labelled) in front of a grey wall (cluster 1, labelled), dark
+    hands on the face (cluster 2, labelled in no view), and a dark floor 0.25 m below (cluster 3,
+    labelled). In the KNN space (colour weight 0.3) the hands' colour gap to the face (0.47) is
+    larger than their distance to the floor (0.25 m down, alike in colour), so their 4 nearest are
+    among themselves and the graph has no edge out of them."""
+    g = np.linspace(-0.1, 0.1, 5)
+    face = np.array([[x, 0.04, 1.5 + z] for x in g for z in g])
+    wall = np.array([[x, 0.0, 1.5 + z] for x in np.linspace(-0.5, 0.5, 9) for z in np.linspace(-0.5, 0.5, 9)])
+    hands = np.array([[0.0, 0.045, 1.5 + z] for z in (0.0, 0.02, 0.04, 0.06)] + [[x, 0.045, 1.5] for x in (0.02, 0.04)])
+    floor = np.array([[x, 0.02, 1.25 + z] for x in np.linspace(-0.1, 0.1, 4) for z in (-0.02, 0.0)])
+    means = np.concatenate([face, wall, hands, floor])
+    rgb = np.concatenate([np.full((len(face), 3), 0.95), np.full((len(wall), 3), 0.8), np.full((len(hands), 3), 0.05), np.full((len(floor), 3), 0.05)])
+    top = np.repeat([0, 1, 2, 3], [len(face), len(wall), len(hands), len(floor)])
+    labelled = top != 2
+    return means, rgb, top, labelled
+
+
+def test_a_blind_region_with_no_edge_out_joins_the_nearest_by_position_not_by_colour():
+    means, rgb, top, labelled = clock_hands_scene()
+    cfg = HierarchyConfig()
+    graph = knn_graph_6d(means, rgb, 4, cfg.knn_color_weight, np.inf)
+    hands = np.flatnonzero(top == 2)
+    assert np.all(top[graph.index[hands]] == 2)  # no edge out: the fallback decides
+    idx = [np.flatnonzero(labelled)]
+    out, n = join_blind_top(top, means, rgb, graph, idx, cfg)
+    assert n == 1 and np.all(out[hands] == out[0])  # position: the hands lie on the face
+    out, n = join_blind_top(top, means, rgb, graph, idx, replace(cfg, blind_nearest="knn"))
+    assert n == 1 and np.all(out[hands] == out[top == 3][0])  # colour: the dark floor 0.25 m away
+    with pytest.raises(ConfigError, match="blind_nearest"):
+        join_blind_top(top, means, rgb, graph, idx, replace(cfg, blind_nearest="colour"))
 
 
 @pytest.mark.parametrize("seed", range(25))
