@@ -76,6 +76,8 @@ def descend(
     min_size: float = 0.0,
     margin: float = 0.0,
     pass_through: bool = False,
+    split: tuple[float, float] = (0.0, 0.0),
+    featured: Sequence[np.ndarray] | None = None,
 ) -> list[tuple[int, int]]:
     """Alg. 1 step 4 for one root, iteratively: (0-based level, id) of the clusters it ends at.
 
@@ -85,6 +87,12 @@ def descend(
     children scores higher, but whose only child holds all of it but ``min_child_fraction``, is the
     same set of Gaussians one level down: the search looks through it, comparing its children with
     the cluster's score, and ends at the cluster when none is higher.
+
+    With ``split = (drop, share)``, drop > 0 (ours, ``query.split_drop`` / ``query.split_share``),
+    a cluster none of whose children scores higher, but whose children with a feature (``featured``,
+    per level; every cluster when None) holding at least ``share`` of its Gaussians score ``drop``
+    or more below it, is a mixture: it is replaced by its children scoring within ``margin`` of it
+    (when there are any), and the search goes on from them.
     """
     out, stack = [], [(level, cluster, level, cluster, float(scores[level][cluster]))]
     while stack:
@@ -95,6 +103,9 @@ def descend(
         ch = kids[lv - 1][c] if c < len(kids[lv - 1]) else np.zeros(0, np.int64)
         ch = ch[(sizes[lv - 1][ch] >= min_child_fraction * sizes[lv][c]) & (sizes[lv - 1][ch] > min_size)]
         better = ch[scores[lv - 1][ch] > ref + margin]
+        if not better.size and split[0] > 0:
+            better = _split_children(ch, scores[lv - 1], sizes[lv - 1], sizes[lv][c], ref, margin, split,
+                                     None if featured is None else featured[lv - 1])
         if better.size:
             stack.extend((lv - 1, int(k), lv - 1, int(k), float(scores[lv - 1][k])) for k in better[::-1])
         elif pass_through and ch.size == 1 and sizes[lv - 1][ch[0]] >= (1.0 - min_child_fraction) * sizes[lv][c]:
@@ -102,6 +113,18 @@ def descend(
         else:
             out.append((olv, oc))
     return out
+
+
+def _split_children(ch, scores, sizes, size, ref: float, margin: float, split: tuple[float, float], featured) -> np.ndarray:
+    """The children of a mixed cluster that stand for it (see :func:`descend`), or none."""
+    drop, share = split
+    low = ch[scores[ch] <= ref - drop]
+    if featured is not None:
+        low = low[np.asarray(featured, bool)[low]]
+    same = ch[scores[ch] >= ref - margin]
+    if same.size and low.size and sizes[low].sum() >= share * size:
+        return same
+    return ch[:0]
 
 
 def largest_drop_cut(sorted_scores: np.ndarray) -> int:

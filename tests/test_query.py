@@ -86,10 +86,45 @@ def test_a_part_within_the_descend_margin_of_its_object_does_not_replace_it():
     assert 0 < float(rim @ can) - c3 < 0.01
     f3 = np.stack([unit(can + 0.30 * AX["x"]), unit(other)])
     f2 = np.stack([rim, unit(can + AX["x"]), unit(other)])
-    cfg = replace(QueryConfig(), size_reference=0, min_root_size=0)
+    # the body is 0.25 below the can: with the mixture rule on, that reads as a second object (next test)
+    cfg = replace(QueryConfig(), size_reference=0, min_root_size=0, split_drop=0.0)
     assert [(m.level, m.cluster) for m in tree_search(can, [f2, f2, f3], h, cfg).matches] == [(3, 0)]
     # the paper's rule (any higher score) descends to the rim
     assert [(m.level, m.cluster) for m in tree_search(can, [f2, f2, f3], h, replace(cfg, descend_margin=0.0)).matches] == [(2, 0)]
+
+
+def ceiling_wall_scene():
+    """Top-level cluster 0: a ceiling (500 Gaussians) and a wall strip (2,000) that region growing
+    joined; cluster 1: the floor. The mixture's feature is the ceiling's (ROFA rejected the wall's
+    views); at level 2 the ceiling and the strip are apart and the strip has the wall's feature."""
+    l3 = np.r_[np.zeros(2500, int), np.ones(1000, int)]
+    l2 = np.r_[np.zeros(500, int), np.ones(2000, int), np.full(1000, 2)]
+    h = hierarchy_from_labels(np.stack([l2, l2, l3]))
+    ceil, wall, floor = AX["mug"], AX["table"], AX["x"]
+    f3 = np.stack([unit(ceil + 0.05 * wall), unit(floor)])
+    f2 = np.stack([unit(ceil + 0.08 * wall), unit(wall + 0.3 * ceil), unit(floor)])
+    return h, f2, f3, ceil
+
+
+def test_a_cluster_whose_children_disagree_is_replaced_by_the_children_that_match():
+    h, f2, f3, ceil = ceiling_wall_scene()
+    cfg = replace(QueryConfig(), size_reference=0, min_root_size=0)
+    # the ceiling child scores within descend_margin of the mixture, the wall strip 0.7 below
+    assert [(m.level, m.cluster) for m in tree_search(ceil, [f2, f2, f3], h, cfg).matches] == [(2, 0)]
+    np.testing.assert_array_equal(tree_search(ceil, [f2, f2, f3], h, cfg).gaussians, np.arange(500))
+    # the paper's rule (split_drop 0) stops at the mixture: 2,000 wall Gaussians returned for "ceiling"
+    assert [(m.level, m.cluster) for m in tree_search(ceil, [f2, f2, f3], h, replace(cfg, split_drop=0.0)).matches] == [(3, 0)]
+    # a strip under split_share of the cluster does not make it a mixture
+    assert [(m.level, m.cluster) for m in tree_search(ceil, [f2, f2, f3], h, replace(cfg, split_share=0.9)).matches] == [(3, 0)]
+
+
+def test_a_featureless_child_does_not_make_its_cluster_a_mixture():
+    # a book (59 Gaussians): a labelled child of 47 and a child of 12 no view labelled (zero feature)
+    h, f2, f3, ceil = ceiling_wall_scene()
+    f2 = f2.copy()
+    f2[1] = 0.0
+    cfg = replace(QueryConfig(), size_reference=0, min_root_size=0)
+    assert [(m.level, m.cluster) for m in tree_search(ceil, [f2, f2, f3], h, cfg).matches] == [(3, 0)]
 
 
 def test_the_search_descends_more_than_one_level():
@@ -189,7 +224,7 @@ def random_hierarchy(rng, n=3000, repeat=False):
     return hierarchy_from_labels(np.stack(labels))
 
 
-@pytest.mark.parametrize("seed", range(10))
+@pytest.mark.parametrize("seed", range(16))
 def test_tree_search_matches_the_recursive_reference_on_random_hierarchies(seed):
     rng = np.random.default_rng(seed)
     h = random_hierarchy(rng, repeat=seed >= 6)
@@ -201,11 +236,21 @@ def test_tree_search_matches_the_recursive_reference_on_random_hierarchies(seed)
     feats = [f1.astype(np.float32), f2.astype(np.float32), f3.astype(np.float32)]
     text = rng.normal(size=d).astype(np.float32)
     cfg = QueryConfig(min_root_size=200, top_roots=6, keep_roots=4, min_child_fraction=0.05, size_reference=0)
-    cfg = replace(cfg, pass_through=bool(seed % 2))
+    cfg = replace(cfg, pass_through=bool(seed % 2), split_drop=(0.0, 0.05, 0.1)[seed % 3])
+    if cfg.split_drop > 0:  # a child of every other cluster carries its parent's feature: mixtures to split
+        for f_lo, f_hi, par in ((feats[0], feats[1], h.parents[0]), (feats[1], feats[2], h.parents[1])):
+            for c in range(len(f_hi)):
+                kids = np.flatnonzero(par == c)
+                if kids.size > 1:
+                    f_lo[kids[0]] = f_hi[c]
+    if seed % 4 == 3:  # featureless clusters (no view labelled them) never count as a mixture's other part
+        feats[0][rng.random(len(feats[0])) < 0.3] = 0.0
+        feats[1][rng.random(len(feats[1])) < 0.2] = 0.0
     r = tree_search(text, feats, h, cfg)
     ref, gauss = tree_search_ref(
         text, feats, h.labels, h.parents, h.sizes,
         cfg.top_roots, cfg.min_root_size, cfg.keep_roots, cfg.min_child_fraction, cfg.descend_margin, cfg.pass_through,
+        cfg.split_drop, cfg.split_share,
     )  # fmt: skip
     assert [(m.level, m.cluster) for m in r.matches] == [(lv, c) for lv, c, _ in ref]
     np.testing.assert_allclose([m.score for m in r.matches], [s for _, _, s in ref], rtol=1e-5, atol=1e-6)

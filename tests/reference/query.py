@@ -16,10 +16,11 @@ def cos(a, b):
 
 def tree_search_ref(
     text, features, labels, parents, sizes, top_roots=10, min_root_size=50, keep_roots=5, min_frac=0.01, margin=0.0,
-    pass_through=False,
+    pass_through=False, split_drop=0.0, split_share=0.1,
 ):
     L = len(features)
     score = [[cos(f, text) for f in feats] for feats in features]
+    has_feature = [[bool(np.any(np.asarray(f) != 0)) for f in feats] for feats in features]
 
     def children(lv, c):  # lv 0-based
         return [k for k in range(len(parents[lv - 1])) if parents[lv - 1][k] == c]
@@ -32,6 +33,12 @@ def tree_search_ref(
             return [keep]
         kids = [k for k in children(lv, c) if sizes[lv - 1][k] >= min_frac * sizes[lv][c]]
         better = [k for k in kids if score[lv - 1][k] > ref + margin]
+        if not better and split_drop > 0:
+            # a mixture: children with a feature holding >= split_share of it score split_drop below
+            low = [k for k in kids if has_feature[lv - 1][k] and score[lv - 1][k] <= ref - split_drop]
+            same = [k for k in kids if score[lv - 1][k] >= ref - margin]
+            if same and low and sum(sizes[lv - 1][k] for k in low) >= split_share * sizes[lv][c]:
+                better = same
         if better:
             out = []
             for k in better:
