@@ -375,8 +375,7 @@ def triplet_search(
     s_scores = level_scores(features, subject, cfg.relevancy, negatives)
     o_scores = level_scores(features, obj, cfg.relevancy, negatives)
     featured = featured_mask(features)
-    subs = triplet_candidates(s_scores, hierarchy, cfg, featured)
-    objs = triplet_candidates(o_scores, hierarchy, cfg, featured)
+    subs, objs = (triplet_candidates(sc, hierarchy, cfg, featured) for sc in (s_scores, o_scores))
     labels = np.asarray(hierarchy.labels)
     chosen, mode = _choose(subs, objs, edges, predicate, vocabulary, hierarchy.parents, len(features), cfg, negatives is not None)
     if not chosen:

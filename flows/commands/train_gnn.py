@@ -106,7 +106,8 @@ def hierarchy_rules() -> dict:
     from relags.config import RunConfig
 
     h = RunConfig().hierarchy
-    return {"trace": h.trace, "blind_share": h.blind_share, "blind_split_opacity": h.blind_split_opacity, "mask_split": h.mask_split}
+    return {"trace": h.trace, "blind_share": h.blind_share, "blind_split_opacity": h.blind_split_opacity, "blind_nearest": h.blind_nearest,
+            "mask_split": h.mask_split}
 
 
 def processed_scans(root: Path, outputs: Path, frame: str) -> list:
