@@ -128,8 +128,9 @@ def join_blind(
 def split_blind(top: Int[np.ndarray, "N"], below: Int[np.ndarray, "N"], labelled: Bool[np.ndarray, "N"],
                 solid: Bool[np.ndarray, "N"] | None = None) -> np.ndarray:
     """(N,) int64 units, numbered by (top, below): every labelled top-level cluster whole; a blind
-    one split into the clusters of the level below (which nest in it) that are mostly ``solid``
-    (opaque; every one when ``solid`` is None), its other Gaussians kept together as one unit."""
+    one split into the ``solid`` Gaussians of each cluster of the level below (which nest in it)
+    that is mostly solid (opaque; every one when ``solid`` is None), its other Gaussians, the
+    translucent ones among them, kept together as one unit."""
     top = np.asarray(top, np.int64)
     below = np.asarray(below, np.int64)
     sub = np.where(opaque_split(top, below, labelled, solid), below + 1, 0)
@@ -138,8 +139,11 @@ def split_blind(top: Int[np.ndarray, "N"], below: Int[np.ndarray, "N"], labelled
 
 
 def opaque_split(top, below, labelled, solid=None) -> Bool[np.ndarray, "N"]:
-    """(N,) bool: the Gaussian lies in a blind top-level cluster, in a level-below cluster of which
-    more than half the Gaussians are ``solid`` (every one when ``solid`` is None)."""
+    """(N,) bool: the Gaussian is ``solid`` itself and lies in a blind top-level cluster, in a
+    level-below cluster of which more than half the Gaussians are ``solid`` (every Gaussian of a
+    blind cluster when ``solid`` is None). A translucent Gaussian is never part of an opaque unit: a
+    floater of opacity 0.006 in the region of a clock's hands (seed 2323), with one KNN edge to the
+    wall, gave the hands' unit, whose own edges all stay among them, one vote, for the wall."""
     top = np.asarray(top, np.int64)
     below = np.asarray(below, np.int64)
     m = int(top.max()) + 1 if top.size else 0
@@ -148,7 +152,7 @@ def opaque_split(top, below, labelled, solid=None) -> Bool[np.ndarray, "N"]:
         return ~seen[top]
     nb = int(below.max()) + 1 if below.size else 0
     share = np.bincount(below, weights=np.asarray(solid, np.float64), minlength=nb) / np.maximum(np.bincount(below, minlength=nb), 1)
-    return ~seen[top] & (share[below] > 0.5)
+    return ~seen[top] & (share[below] > 0.5) & np.asarray(solid, bool)
 
 
 def join_blind_split(top, below, graph: KnnGraph, points, labelled, share: float = 0.6, solid=None) -> tuple[np.ndarray, int]:

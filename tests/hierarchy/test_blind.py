@@ -150,6 +150,27 @@ def test_a_blind_region_with_no_edge_out_joins_the_nearest_by_position_not_by_co
         join_blind_top(top, means, rgb, graph, idx, replace(cfg, blind_nearest="colour"))
 
 
+def test_a_translucent_floater_in_the_hands_region_does_not_take_the_hands_to_the_wall():
+    # 0-3 wall (x 0-3), 4-5 a clock face (x 10, 11), both labelled; blind cluster 2 is one level-below
+    # region, mostly opaque: the clock's dark hands (6-7, x 10.4 and 10.6), whose edges stay among
+    # themselves, and a floater (8, x 8, opacity 0.006) with edges to the wall and a hand (seed 2323)
+    top = np.array([0, 0, 0, 0, 1, 1, 2, 2, 2])
+    below = np.array([0, 0, 1, 1, 2, 2, 5, 5, 5])
+    seen = np.array([1, 1, 1, 1, 1, 1, 0, 0, 0], bool)
+    index = np.array([[1, 2], [0, 2], [1, 3], [2, 1], [5, -1], [4, -1], [7, -1], [6, -1], [3, 6]], np.int32)
+    graph = KnnGraph(index, np.zeros(index.shape, np.float32))
+    pts = np.array([0, 1, 2, 3, 10, 11, 10.4, 10.6, 8])[:, None]
+    solid = np.array([1, 1, 1, 1, 1, 1, 1, 1, 0], bool)
+    np.testing.assert_array_equal(split_blind(top, below, seen, solid), [0, 0, 0, 0, 1, 1, 3, 3, 2])
+    out, n = join_blind_split(top, below, graph, pts, seen, 0.6, solid)
+    # the hands, with no edge out, by their nearest Gaussians: the face; the floater by its edge: the wall
+    np.testing.assert_array_equal(out, [0, 0, 0, 0, 1, 1, 1, 1, 0])
+    np.testing.assert_array_equal(join_blind_split_loop(top, below, index, pts, seen, 0.6, solid)[0], out)
+    # as one unit with the floater, the hands' only vote was the floater's edge to the wall
+    whole, _ = join_blind_split(top, below, graph, pts, seen, 0.6, np.ones(9, bool))
+    np.testing.assert_array_equal(whole, [0, 0, 0, 0, 1, 1, 0, 0, 0])
+
+
 @pytest.mark.parametrize("seed", range(25))
 def test_join_blind_split_matches_the_loop_reference(seed):
     rng = np.random.default_rng(100 + seed)

@@ -61,8 +61,8 @@ def join_blind_loop(top, index, points, labelled, share, wait_thin=False):
 
 def join_blind_split_loop(top, below, index, points, labelled, share, solid=None):
     """Same contract as ``join_blind_split``, with dicts: a labelled top cluster is one unit; a blind
-    one has a unit per level-below cluster of which more than half the Gaussians are ``solid`` and
-    one unit for the rest; :func:`join_blind_loop` over the units with thin units not moving; an
+    one has a unit of the ``solid`` Gaussians of each level-below cluster of which more than half
+    the Gaussians are ``solid``, and one unit for the rest; :func:`join_blind_loop` over the units with thin units not moving; an
     opaque unit still blind follows its cluster's joined opaque Gaussians (most of them, lowest
     id); :func:`join_blind_loop` again, thin units too; then the blind units that joined nothing
     regrouped by their top cluster."""
@@ -74,13 +74,15 @@ def join_blind_split_loop(top, below, index, points, labelled, share, solid=None
     for i, b in enumerate(below):
         members.setdefault(int(b), []).append(i)
     opaque = {b: solid is None or sum(bool(solid[i]) for i in ms) > 0.5 * len(ms) for b, ms in members.items()}
-    keys = [(t, 0) if t in seen_top or not opaque[int(b)] else (t, int(b) + 1) for t, b in zip(top, below)]
+    # a translucent Gaussian of an opaque region stays with the rest
+    solid_g = [solid is None or bool(solid[i]) for i in range(len(top))]
+    keys = [(t, 0) if t in seen_top or not opaque[int(b)] or not sg else (t, int(b) + 1) for t, b, sg in zip(top, below, solid_g)]
     uid = {k: i for i, k in enumerate(sorted(set(keys)))}
     joined, merged = join_blind_loop([uid[k] for k in keys], index, points, labelled, share, wait_thin=True)
     joined = [int(j) for j in joined]
     seen = {j for j, lab in zip(joined, labelled) if lab}
     # an opaque unit still blind follows where most of its cluster's joined opaque Gaussians went
-    opaque_g = [t not in seen_top and opaque[int(b)] for t, b in zip(top, below)]
+    opaque_g = [t not in seen_top and opaque[int(b)] and sg for t, b, sg in zip(top, below, solid_g)]
     followers = {}
     for t in set(top) - seen_top:
         went: dict[int, int] = {}
