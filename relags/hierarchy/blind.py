@@ -138,12 +138,13 @@ def split_blind(top: Int[np.ndarray, "N"], below: Int[np.ndarray, "N"], labelled
     return units.astype(np.int64)
 
 
-def opaque_split(top, below, labelled, solid=None) -> Bool[np.ndarray, "N"]:
+def opaque_split(top, below, labelled, solid=None, own: bool = True) -> Bool[np.ndarray, "N"]:
     """(N,) bool: the Gaussian is ``solid`` itself and lies in a blind top-level cluster, in a
     level-below cluster of which more than half the Gaussians are ``solid`` (every Gaussian of a
     blind cluster when ``solid`` is None). A translucent Gaussian is never part of an opaque unit: a
     floater of opacity 0.006 in the region of a clock's hands (seed 2323), with one KNN edge to the
-    wall, gave the hands' unit, whose own edges all stay among them, one vote, for the wall."""
+    wall, gave the hands' unit, whose own edges all stay among them, one vote, for the wall.
+    ``own=False``: every Gaussian of such a region, translucent or not."""
     top = np.asarray(top, np.int64)
     below = np.asarray(below, np.int64)
     m = int(top.max()) + 1 if top.size else 0
@@ -152,7 +153,7 @@ def opaque_split(top, below, labelled, solid=None) -> Bool[np.ndarray, "N"]:
         return ~seen[top]
     nb = int(below.max()) + 1 if below.size else 0
     share = np.bincount(below, weights=np.asarray(solid, np.float64), minlength=nb) / np.maximum(np.bincount(below, minlength=nb), 1)
-    return ~seen[top] & (share[below] > 0.5) & np.asarray(solid, bool)
+    return ~seen[top] & (share[below] > 0.5) & (np.asarray(solid, bool) | (not own))
 
 
 def join_blind_split(top, below, graph: KnnGraph, points, labelled, share: float = 0.6, solid=None) -> tuple[np.ndarray, int]:
@@ -185,6 +186,13 @@ def join_blind_split(top, below, graph: KnnGraph, points, labelled, share: float
     joined, merged = join_blind(units, graph, points, labelled, share, wait_thin=True)
     joined, followed = _follow(joined, top, labelled, opaque)
     joined, more = join_blind(joined, graph, points, labelled, share)
+    # the levels nest: an opaque region's translucent Gaussians, which voted with the rest, go where its solid ones went
+    back = opaque_split(top, below, labelled, solid, own=False) & ~opaque
+    if back.any():
+        region = np.zeros(int(below.max()) + 1, np.int64)
+        region[below[opaque]] = joined[opaque]
+        joined = joined.copy()
+        joined[back] = region[below[back]]
     seen = np.bincount(joined[labelled], minlength=int(joined.max()) + 1) > 0
     key = np.where(seen[joined], joined, int(joined.max()) + 1 + top)
     _, out = np.unique(key, return_inverse=True)

@@ -163,8 +163,9 @@ def test_a_translucent_floater_in_the_hands_region_does_not_take_the_hands_to_th
     solid = np.array([1, 1, 1, 1, 1, 1, 1, 1, 0], bool)
     np.testing.assert_array_equal(split_blind(top, below, seen, solid), [0, 0, 0, 0, 1, 1, 3, 3, 2])
     out, n = join_blind_split(top, below, graph, pts, seen, 0.6, solid)
-    # the hands, with no edge out, by their nearest Gaussians: the face; the floater by its edge: the wall
-    np.testing.assert_array_equal(out, [0, 0, 0, 0, 1, 1, 1, 1, 0])
+    # the hands, with no edge out, by their nearest Gaussians: the face; the floater, which voted
+    # for the wall with the rest, ends with its region (the levels nest)
+    np.testing.assert_array_equal(out, [0, 0, 0, 0, 1, 1, 1, 1, 1])
     np.testing.assert_array_equal(join_blind_split_loop(top, below, index, pts, seen, 0.6, solid)[0], out)
     # as one unit with the floater, the hands' only vote was the floater's edge to the wall
     whole, _ = join_blind_split(top, below, graph, pts, seen, 0.6, np.ones(9, bool))
@@ -189,6 +190,7 @@ def test_join_blind_split_matches_the_loop_reference(seed):
     ref, rn = join_blind_split_loop(top, below, index, pts, labelled, share, solid)
     np.testing.assert_array_equal(got, ref)
     assert gn == rn
+    assert all(np.unique(got[below == b]).size == 1 for b in np.unique(below))  # the level below nests
 
 
 def test_labelled_anywhere():

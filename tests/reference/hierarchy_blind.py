@@ -102,6 +102,10 @@ def join_blind_split_loop(top, below, index, points, labelled, share, solid=None
     joined, more = join_blind_loop([ids[j] for j in joined], index, points, labelled, share)
     joined = [int(j) for j in joined]
     merged += more
+    # an opaque region's translucent Gaussians end where its solid ones did (the levels nest)
+    for i in range(len(top)):
+        if top[i] not in seen_top and opaque[int(below[i])] and not solid_g[i]:
+            joined[i] = next(joined[j] for j in range(len(top)) if below[j] == below[i] and solid_g[j])
     seen = {j for j, lab in zip(joined, labelled) if lab}
     big = max(joined) + 1
     final = [j if j in seen else big + t for j, t in zip(joined, top)]
