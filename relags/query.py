@@ -138,11 +138,6 @@ def _check(features: Sequence[np.ndarray], hierarchy, *texts: np.ndarray) -> Non
             raise ValueError(f"expected features of level {i + 1} ({len(s)}, D), got {f.shape}")
 
 
-def featured_mask(features: Sequence[np.ndarray]) -> list[np.ndarray]:
-    """Per level, (M_l,) bool: the cluster has a feature (a zero row is a cluster no view labelled)."""
-    return [np.any(np.asarray(f) != 0, axis=1) if np.ndim(f) == 2 else np.zeros(0, bool) for f in features]
-
-
 def _gaussians(labels: np.ndarray, matches: Sequence[Match]) -> np.ndarray:
     sel = np.zeros(labels.shape[1], bool)
     for lv in {m.level for m in matches}:
@@ -157,7 +152,7 @@ def _scene_size(hierarchy) -> int:
 
 
 def _candidates(scores, hierarchy, top_roots, min_root_size, keep_roots, min_child_fraction, margin: float, min_size: float = 0.0,
-                pass_through: bool = False, split: tuple[float, float] = (0.0, 0.0), featured=None) -> list[Match]:
+                pass_through: bool = False, split: tuple[float, float] = (0.0, 0.0), features=None) -> list[Match]:
     L = len(scores)
     sizes = [np.asarray(s, np.int64) for s in hierarchy.sizes]
     top = np.argsort(-scores[L - 1], kind="stable")[:top_roots]
@@ -165,7 +160,7 @@ def _candidates(scores, hierarchy, top_roots, min_root_size, keep_roots, min_chi
     kids = children_index(hierarchy.parents)
     found = []
     for r in roots:
-        found += descend(L - 1, r, scores, sizes, kids, min_child_fraction, min_size, margin, pass_through, split, featured)
+        found += descend(L - 1, r, scores, sizes, kids, min_child_fraction, min_size, margin, pass_through, split, features)
     matches = [Match(lv + 1, c, float(scores[lv][c])) for lv, c in found]
     return sorted(matches, key=lambda m: (-m.score, m.level, m.cluster))
 
@@ -193,13 +188,13 @@ def tree_search(
     scores = level_scores(features, text, cfg.relevancy, negatives)
     min_root = scaled_size(cfg.min_root_size, _scene_size(hierarchy), cfg.size_reference)
     cands = _candidates(scores, hierarchy, cfg.top_roots, min_root, cfg.keep_roots, cfg.min_child_fraction, cfg.descend_margin,
-                        pass_through=cfg.pass_through, split=(cfg.split_drop, cfg.split_share), featured=featured_mask(features))
+                        pass_through=cfg.pass_through, split=(cfg.split_drop, cfg.split_share), features=features)
     keep = largest_drop_cut(np.array([m.score for m in cands]))
     matches = tuple(cands[:keep])
     return QueryResult(_gaussians(np.asarray(hierarchy.labels), matches), matches)
 
 
-def triplet_candidates(scores, hierarchy, cfg: QueryConfig, featured=None) -> list[Match]:
+def triplet_candidates(scores, hierarchy, cfg: QueryConfig, features=None) -> list[Match]:
     # Candidates: every cluster the descent ends at from the top `triplet_top` roots (no largest-drop
     # cut, no keep-5), clusters of <= triplet_min_size Gaussians (scaled) dropped, best `triplet_top` kept.
     # Ours: the descent itself ignores children of <= triplet_min_size, so an object whose small part
@@ -208,7 +203,7 @@ def triplet_candidates(scores, hierarchy, cfg: QueryConfig, featured=None) -> li
     min_root = scaled_size(cfg.min_root_size, n, cfg.size_reference)
     min_size = scaled_size(cfg.triplet_min_size, n, cfg.size_reference)
     cands = _candidates(scores, hierarchy, cfg.triplet_top, min_root, cfg.triplet_top, cfg.min_child_fraction, cfg.descend_margin, min_size,
-                        cfg.pass_through and cfg.triplet_pass_through, (cfg.split_drop, cfg.split_share), featured)
+                        cfg.pass_through and cfg.triplet_pass_through, (cfg.split_drop, cfg.split_share), features)
     sizes = hierarchy.sizes
     return [m for m in cands if sizes[m.level - 1][m.cluster] > min_size][: cfg.triplet_top]
 
@@ -374,8 +369,8 @@ def triplet_search(
         raise ValueError(f"query.triplet_rank must be 'relation' or 'paper', got {cfg.triplet_rank!r}")
     s_scores = level_scores(features, subject, cfg.relevancy, negatives)
     o_scores = level_scores(features, obj, cfg.relevancy, negatives)
-    featured = featured_mask(features)
-    subs, objs = (triplet_candidates(sc, hierarchy, cfg, featured) for sc in (s_scores, o_scores))
+    subs = triplet_candidates(s_scores, hierarchy, cfg, features)
+    objs = triplet_candidates(o_scores, hierarchy, cfg, features)
     labels = np.asarray(hierarchy.labels)
     chosen, mode = _choose(subs, objs, edges, predicate, vocabulary, hierarchy.parents, len(features), cfg, negatives is not None)
     if not chosen:

@@ -77,7 +77,7 @@ def descend(
     margin: float = 0.0,
     pass_through: bool = False,
     split: tuple[float, float] = (0.0, 0.0),
-    featured: Sequence[np.ndarray] | None = None,
+    features: Sequence[np.ndarray] | None = None,
 ) -> list[tuple[int, int]]:
     """Alg. 1 step 4 for one root, iteratively: (0-based level, id) of the clusters it ends at.
 
@@ -89,8 +89,8 @@ def descend(
     the cluster's score, and ends at the cluster when none is higher.
 
     With ``split = (drop, share)``, drop > 0 (ours, ``query.split_drop`` / ``query.split_share``),
-    a cluster none of whose children scores higher, but whose children with a feature (``featured``,
-    per level; every cluster when None) holding at least ``share`` of its Gaussians score ``drop``
+    a cluster none of whose children scores higher, but whose children with a feature (a non-zero
+    row of ``features``, per level; every cluster when None) holding at least ``share`` of its Gaussians score ``drop``
     or more below it, is a mixture: it is replaced by its children scoring within ``margin`` of it
     (when there are any), and the search goes on from them.
     """
@@ -105,7 +105,7 @@ def descend(
         better = ch[scores[lv - 1][ch] > ref + margin]
         if not better.size and split[0] > 0:
             better = _split_children(ch, scores[lv - 1], sizes[lv - 1], sizes[lv][c], ref, margin, split,
-                                     None if featured is None else featured[lv - 1])
+                                     None if features is None else features[lv - 1])
         if better.size:
             stack.extend((lv - 1, int(k), lv - 1, int(k), float(scores[lv - 1][k])) for k in better[::-1])
         elif pass_through and ch.size == 1 and sizes[lv - 1][ch[0]] >= (1.0 - min_child_fraction) * sizes[lv][c]:
@@ -115,12 +115,12 @@ def descend(
     return out
 
 
-def _split_children(ch, scores, sizes, size, ref: float, margin: float, split: tuple[float, float], featured) -> np.ndarray:
+def _split_children(ch, scores, sizes, size, ref: float, margin: float, split: tuple[float, float], features) -> np.ndarray:
     """The children of a mixed cluster that stand for it (see :func:`descend`), or none."""
     drop, share = split
     low = ch[scores[ch] <= ref - drop]
-    if featured is not None:
-        low = low[np.asarray(featured, bool)[low]]
+    if features is not None and low.size:  # a zero row is a cluster no view labelled: it says nothing
+        low = low[np.any(np.asarray(features[low]) != 0, axis=1)]
     same = ch[scores[ch] >= ref - margin]
     if same.size and low.size and sizes[low].sum() >= share * size:
         return same

@@ -182,12 +182,13 @@ def join_blind_split(top, below, graph: KnnGraph, points, labelled, share: float
     if share <= 0 or top.size == 0:
         return top.copy(), 0
     units = split_blind(top, below, labelled, solid)
-    opaque = opaque_split(top, below, labelled, solid)
+    in_opaque = opaque_split(top, below, labelled, solid, own=False)  # every Gaussian of a blind cluster's opaque regions
+    opaque = in_opaque if solid is None else in_opaque & np.asarray(solid, bool)
     joined, merged = join_blind(units, graph, points, labelled, share, wait_thin=True)
     joined, followed = _follow(joined, top, labelled, opaque)
     joined, more = join_blind(joined, graph, points, labelled, share)
     # the levels nest: an opaque region's translucent Gaussians, which voted with the rest, go where its solid ones went
-    back = opaque_split(top, below, labelled, solid, own=False) & ~opaque
+    back = in_opaque & ~opaque
     if back.any():
         region = np.zeros(int(below.max()) + 1, np.int64)
         region[below[opaque]] = joined[opaque]
