@@ -75,6 +75,7 @@ class HierarchyConfig:
     blind_nearest: str = F("position", "A blind unit with no KNN edge to a labelled cluster votes with its Gaussians' nearest labelled Gaussians by 'position' (3-D, ours, docs/hierarchy.md) or in the KNN graph's 'knn' space (position and weighted colour), where a colour gap, the reason it has no edge, decides.")
     blind_split_opacity: float = F(0.5, "A blind top-level cluster joins region by region (its level-(L-1) clusters): each region mostly of Gaussians at least this opaque is a unit, the translucent rest (floaters) one more; units with fewer KNN edges to labelled clusters than Gaussians first follow their cluster's opaque units, then vote (ours, docs/hierarchy.md); <= 0 joins whole clusters.")
     mask_split: int = F(5, "A superpoint is split where the views' masks separate its members: a view's mask holding at least this many of them is a node, nodes of different views sharing half their members one segment, segments one view has as different masks different pieces (ours, docs/hierarchy.md); <= 0 keeps cut pursuit's superpoints.")
+    merge_veto: bool = F(True, "Region growing at a level caps a primitive pair's agreement by its agreement at each coarser level where both are labelled in a view and that level's agreement is under its own thres_connect (ours, docs/hierarchy.md): a cup that the object masks tell from the desk does not merge back into it at the part levels, where SAM missed its masks. False = the paper's per-level agreement.")
     seed: int = F(0, "Seed of the random mask codes.")
 
 

@@ -107,7 +107,7 @@ def hierarchy_rules() -> dict:
 
     h = RunConfig().hierarchy
     return {"trace": h.trace, "blind_share": h.blind_share, "blind_split_opacity": h.blind_split_opacity, "blind_nearest": h.blind_nearest,
-            "mask_split": h.mask_split}
+            "mask_split": h.mask_split, "merge_veto": h.merge_veto}
 
 
 def processed_scans(root: Path, outputs: Path, frame: str) -> list:

@@ -153,7 +153,7 @@ def build_hierarchy(
 
     t0 = time.perf_counter()
     gauss_nbr = knn_points(sub.means, cfg.adj_knn).index
-    levels, _ = merge_levels(sp, gauss_nbr, cache, cfg.thres_connect, cfg.small_max_primitives, cfg.small_min_gaussians)
+    levels, _ = merge_levels(sp, gauss_nbr, cache, cfg.thres_connect, cfg.small_max_primitives, cfg.small_min_gaussians, cfg.merge_veto)
     levels[-1], n_joined = join_blind_top(levels[-1], sub.means, rgb, graph, cache.idx[-1], cfg, levels[-2] if len(levels) > 1 else None, sub.opacities)
     t["merge"] = time.perf_counter() - t0
 

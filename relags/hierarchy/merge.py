@@ -3,7 +3,8 @@
 Primitives of level 1 are the superpoints, of level i+1 the regions of level i. Two primitives are
 adjacent when an 8-NN edge of Gaussian centres joins them; region growing looks up to two hops.
 Their agreement adj(s, t) = Σ_m c_s c_t cos(h_s, h_t) / Σ_m c_s c_t over views m is accumulated
-view by view from the cached per-view labels, only for primitive pairs within two hops.
+view by view from the cached per-view labels, only for primitive pairs within two hops. With
+``hierarchy.merge_veto`` (ours) a coarser level that would not join a pair caps its agreement.
 """
 
 from __future__ import annotations
@@ -103,12 +104,24 @@ def view_histograms(idx, lab, prim: Int[np.ndarray, "N"], sizes: Int[np.ndarray,
     return _indptr(rp, n_prim), rm, val, cov
 
 
-def primitive_adjacency(graph: PrimitiveGraph, prim, sizes, cache: ViewLabels, level: int) -> np.ndarray:
+def primitive_adjacency(graph: PrimitiveGraph, prim, sizes, cache: ViewLabels, level: int, veto: Sequence[tuple[int, float]] = ()) -> np.ndarray:
     """(E,) float64 adj(s, t) for every entry of ``graph`` (0 where never co-observed).
 
     adj is computed once per unordered pair, so it is symmetric; the reference's symmetrisation
-    with max is then the identity.
+    with max is then the identity. ``veto`` (ours): ``(coarser level, its threshold)`` pairs; where
+    the pair is co-observed at that level and its agreement there is under the threshold (that level
+    would not join them), the agreement caps this one: two primitives that the object masks put in
+    different objects are not one part either.
     """
+    adj = _pair_adjacency(graph, prim, sizes, cache, level, False)
+    for lv, thres in veto:
+        cap, seen = _pair_adjacency(graph, prim, sizes, cache, lv, True)
+        adj = np.where(seen & (cap < thres), np.minimum(adj, cap), adj)
+    return adj[graph.pair]
+
+
+def _pair_adjacency(graph: PrimitiveGraph, prim, sizes, cache: ViewLabels, level: int, seen: bool):
+    """(Q,) adj per unordered pair at one level, and with ``seen`` also where it was co-observed."""
     num = np.zeros(graph.ps.size, np.float64)
     den = np.zeros(graph.ps.size, np.float64)
     for v in range(cache.n_views):
@@ -118,17 +131,17 @@ def primitive_adjacency(graph: PrimitiveGraph, prim, sizes, cache: ViewLabels, l
         a_ptr, a_mask, a_val, cov = view_histograms(idx, lab, prim, sizes)
         merge_kernels.accumulate_pairs(graph.ps, graph.pt, a_ptr, a_mask, a_val, cov, num, den)
     pair_adj = np.divide(num, den, out=np.zeros_like(num), where=den > 0)
-    return pair_adj[graph.pair]
+    return (pair_adj, den > 0) if seen else pair_adj
 
 
 def merge_level(
     prim: Int[np.ndarray, "N"], n_prim: int, gauss_nbr, cache: ViewLabels, level: int, thres: float,
-    last: bool, small_max_primitives: int = 2, small_min_gaussians: int = 20,
+    last: bool, small_max_primitives: int = 2, small_min_gaussians: int = 20, veto: Sequence[tuple[int, float]] = (),
 ) -> tuple[np.ndarray, int]:
     """Regions of one level: (P,) int64 region id per primitive and the region count."""
     sizes = np.bincount(prim, minlength=n_prim).astype(np.int64)
     graph = primitive_graph(gauss_nbr, prim, n_prim)
-    adj = primitive_adjacency(graph, prim, sizes, cache, level)
+    adj = primitive_adjacency(graph, prim, sizes, cache, level, veto)
     sizes_f = sizes.astype(np.float64)
     region, m = merge_kernels.region_grow(graph.indptr, graph.nbr, graph.hop, adj, sizes_f, float(thres))
     if last:
@@ -141,7 +154,7 @@ def merge_level(
 
 def merge_levels(
     superpoints: Int[np.ndarray, "N"], gauss_nbr: Int[np.ndarray, "N k"], cache: ViewLabels,
-    thres_connect: Sequence[float], small_max_primitives: int = 2, small_min_gaussians: int = 20,
+    thres_connect: Sequence[float], small_max_primitives: int = 2, small_min_gaussians: int = 20, coarse_veto: bool = False,
 ) -> tuple[list[np.ndarray], list[np.ndarray]]:
     """All levels: per level (N,) int32 cluster labels, and per level (M_l,) parents into level l+1.
 
@@ -150,15 +163,18 @@ def merge_levels(
         gauss_nbr: (N, 8) neighbours of Gaussian centres defining primitive adjacency.
         cache: per-view labels; its level i − 1 is used for level i.
         thres_connect: region-growing threshold per level.
+        coarse_veto: ``hierarchy.merge_veto`` (ours): level i's agreement of a pair is capped by
+            level j's (j > i) where the pair is co-observed there and it is under thres_connect[j].
     """
     prim = superpoints.astype(np.int64)
     n_prim = int(prim.max()) + 1 if prim.size else 0
     labels, parents = [], []
     n_levels = len(thres_connect)
     for li in range(n_levels):
+        veto = tuple((lj, thres_connect[lj]) for lj in range(li + 1, n_levels)) if coarse_veto else ()
         region, m = merge_level(
             prim, n_prim, gauss_nbr, cache, li, thres_connect[li], li == n_levels - 1,
-            small_max_primitives, small_min_gaussians,
+            small_max_primitives, small_min_gaussians, veto,
         )
         if li > 0:
             parents.append(region.astype(np.int64))

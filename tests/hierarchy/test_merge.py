@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from reference.hierarchy_merge import adjacency_loop, merge_small_loop, neighbourhoods, region_grow_loop  # noqa: E402
+from reference.hierarchy_merge import adjacency_capped_loop, adjacency_loop, merge_small_loop, neighbourhoods, region_grow_loop  # noqa: E402
 
 from relags.hierarchy import merge_kernels  # noqa: E402
 from relags.hierarchy.knn import knn_points  # noqa: E402
@@ -170,3 +170,51 @@ def test_merge_levels_nest_and_are_deterministic():
     for li in range(2):
         np.testing.assert_array_equal(p1[li][l1[li]], l1[li + 1])
         assert l1[li + 1].max() <= l1[li].max()
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_adjacency_capped_by_the_coarser_levels_matches_the_loop(seed):
+    _, prim, p, nbr, views, _ = _random_setup(seed)
+    rng = np.random.default_rng(seed)
+    coarse = [np.where(rng.random(v.size) < 0.3, -1, v // 2 + (rng.random(v.size) < 0.1)) for v in views]
+    levels = [views, [v[::-1].copy() for v in views], coarse]
+    cache = ViewLabels.from_dense(levels, [np.ones(prim.size, bool)] * len(views))
+    g = primitive_graph(nbr, prim, p)
+    sizes = np.bincount(prim, minlength=p)
+    pairs = list(zip(g.ps.tolist(), g.pt.tolist()))
+    for level, coarser in ((0, ((1, 0.7), (2, 0.7))), (0, ((2, 2.0),)), (1, ((2, 0.5),)), (2, ())):
+        fast = primitive_adjacency(g, prim, sizes, cache, level, coarser)
+        ref = adjacency_capped_loop(prim, p, levels, level, coarser, pairs)
+        for s in range(p):
+            for e in range(g.indptr[s], g.indptr[s + 1]):
+                np.testing.assert_allclose(fast[e], ref[(s, int(g.nbr[e]))], rtol=1e-9, atol=1e-12)
+    plain = primitive_adjacency(g, prim, sizes, cache, 0)
+    capped = primitive_adjacency(g, prim, sizes, cache, 0, ((1, 2.0), (2, 2.0)))
+    assert (capped <= plain + 1e-12).all() and (capped < plain - 1e-6).any()
+
+
+def test_a_cup_the_object_masks_tell_from_the_desk_does_not_merge_back_at_the_part_levels():
+    # Desk top (two superpoints) and a cup split off it in two superpoints. Levels s and m missed
+    # the cup: one jittered cup Gaussian carries the desk's mask, so adj(cup, desk) = 1 there.
+    # The object masks tell the cup from the desk; the cup's two pieces share a mask.
+    rng = np.random.default_rng(0)
+    desk = np.c_[rng.uniform(0, 1.2, 300), rng.uniform(0, 0.6, 300), np.zeros(300)]
+    cup = np.c_[rng.uniform(0.5, 0.58, 30), rng.uniform(0.2, 0.28, 30), rng.uniform(0.0, 0.1, 30)]
+    pts = np.r_[desk, cup]
+    sp = np.r_[(desk[:, 0] > 0.6).astype(int), 2 + (cup[:, 2] > 0.05)]
+    obj = np.r_[np.zeros(300, int), np.ones(30, int)]
+    jittered = [300 + int(np.argmax(sp[300:] == k)) for k in (2, 3)]  # one per cup superpoint
+    fine = [np.where(obj == 0, 0, -1) for _ in range(4)]
+    for v in fine:
+        v[jittered] = 0
+    coarse = [np.where(obj == 0, 0, 1 + v) for v in range(4)]
+    cache = ViewLabels.from_dense([fine, fine, coarse], [np.ones(obj.size, bool)] * 4)
+    nbr = knn_points(pts, 8).index
+    plain, _ = merge_levels(sp, nbr, cache, (0.9, 0.7, 0.7))
+    assert np.unique(plain[0][obj == 1]).size == 1 and plain[0][300] == plain[0][0], "merged back at level 1"
+    vetoed, parents = merge_levels(sp, nbr, cache, (0.9, 0.7, 0.7), coarse_veto=True)
+    for li in range(3):
+        assert not np.isin(vetoed[li][obj == 1], vetoed[li][obj == 0]).any(), f"level {li + 1}"
+    assert np.unique(vetoed[2][obj == 1]).size == 1 and np.unique(vetoed[2][obj == 0]).size == 1
+    for li in range(2):
+        np.testing.assert_array_equal(parents[li][vetoed[li]], vetoed[li + 1])

@@ -29,8 +29,25 @@ def neighbourhoods(gauss_nbr, prim, n_prim):
 
 def adjacency_loop(prim, n_prim, dense_views, pairs):
     """adj(s, t) for each pair from dense per-view labels (−1 none), by the formula of §3d."""
+    return _adjacency_seen_loop(prim, n_prim, dense_views, pairs)[0]
+
+
+def adjacency_capped_loop(prim, n_prim, dense_levels, level, coarser, pairs):
+    """hierarchy.merge_veto: adj at ``level`` capped, pair by pair, by adj at each coarser level of
+    ``coarser`` ((level, threshold) pairs) where the pair is co-observed (both labelled in some
+    view) and that adj is under the threshold."""
+    adj = adjacency_loop(prim, n_prim, dense_levels[level], pairs)
+    for lv, thres in coarser:
+        cap, seen = _adjacency_seen_loop(prim, n_prim, dense_levels[lv], pairs)
+        for key in adj:
+            if seen[key] and cap[key] < thres:
+                adj[key] = min(adj[key], cap[key])
+    return adj
+
+
+def _adjacency_seen_loop(prim, n_prim, dense_views, pairs):
     sizes = [int(np.sum(prim == s)) for s in range(n_prim)]
-    out = {}
+    out, seen = {}, {}
     for s, t in pairs:
         num = den = 0.0
         for labels in dense_views:
@@ -51,7 +68,8 @@ def adjacency_loop(prim, n_prim, dense_views, pairs):
             den += cs * ct
         a = num / den if den > 0 else 0.0
         out[(s, t)] = out[(t, s)] = a
-    return out
+        seen[(s, t)] = seen[(t, s)] = den > 0
+    return out, seen
 
 
 def region_grow_loop(hop1, hop2, adj, sizes, thres):
