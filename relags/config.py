@@ -119,6 +119,7 @@ class GraphConfig:
     candidate_gap: float = F(5.0, "Candidate edges join clusters whose OBB gap is < this.")
     sor_neighbors: int = F(20, "Statistical outlier removal before box fitting: neighbours.")
     sor_std: float = F(2.0, "Statistical outlier removal: standard-deviation ratio.")
+    box_opacity: float = F(0.5, "Boxes are fitted to a cluster's Gaussians at least this opaque when 4 or more are (ours, docs/relations.md): floaters of opacity 0.01 that joined a cup stretch its box over a metre; <= 0 fits every member (the paper's).")
     intra_level: int = F(2, "Level whose clusters form the intra-object graphs (parts of one object).")
     top_k: int = F(3, "Predicates stored per edge.")
 

@@ -203,7 +203,9 @@ def test_training_graphs_from_a_processed_scene_are_the_graph_stages_boxes_and_f
     assert seen.any()
     np.testing.assert_allclose(np.linalg.norm(sg.features[seen], axis=1), 1.0, atol=1e-5)
     assert not sg.features[~seen].any()
-    boxes = rotate_obbs(cluster_boxes(np.asarray(ctx.scene().means, np.float64), top, m), reference_yaw(ctx.cameras()))
+    scene, gcfg = ctx.scene(), RunConfig().graph
+    boxes = cluster_boxes(np.asarray(scene.means, np.float64), top, m, gcfg.sor_neighbors, gcfg.sor_std, scene.opacities, gcfg.box_opacity)
+    boxes = rotate_obbs(boxes, reference_yaw(ctx.cameras()))
     for a, b in zip(sg.obbs, boxes):
         np.testing.assert_allclose(a.center, b.center, atol=1e-9)
     # every training relation joins two clusters that stand for an annotated pair, by a plain loop

@@ -56,6 +56,7 @@ def register(app: typer.Typer) -> None:
         if processed:  # the clusters the graphs were built from depend on these (docs/hierarchy.md)
             data["hierarchy"] = hierarchy_rules()
             data["lift"] = lift_rules()
+            data["boxes"] = box_rules()
         holdout = None
         if holdout_root is not None:
             save_model(res, enc, out, data, spec=encoder)  # export first, then evaluate the exported ONNX
@@ -99,6 +100,13 @@ def lift_rules() -> dict:
 
     lift = RunConfig().lift
     return {"view_weight": lift.view_weight, "rofa_center": lift.rofa_center}
+
+
+def box_rules() -> dict:
+    """The default config's box rule that decides the processed scenes' node boxes (docs/relations.md)."""
+    from relags.config import RunConfig
+
+    return {"box_opacity": RunConfig().graph.box_opacity}
 
 
 def hierarchy_rules() -> dict:

@@ -75,19 +75,32 @@ def empty_edges() -> pd.DataFrame:
     return pd.DataFrame({c: pd.Series(dtype="int32" if c in ("level", "src", "dst") else object) for c in EDGE_COLUMNS})
 
 
-def cluster_boxes(means: np.ndarray, labels: np.ndarray, n_clusters: int, sor_neighbors: int = 20, sor_std: float = 2.0) -> list[OBB]:
-    """One box per cluster id 0..n_clusters−1 from the member centres (``labels`` (N,), −1 ignored)."""
+def cluster_boxes(means: np.ndarray, labels: np.ndarray, n_clusters: int, sor_neighbors: int = 20, sor_std: float = 2.0,
+                  opacities: np.ndarray | None = None, min_opacity: float = 0.0) -> list[OBB]:
+    """One box per cluster id 0..n_clusters−1 from the member centres (``labels`` (N,), −1 ignored).
+
+    With ``opacities`` (N,) and ``min_opacity`` > 0 (ours, ``graph.box_opacity``), a box is fitted
+    to the members at least that opaque when there are :data:`MIN_BOX_MEMBERS` of them, else to all:
+    near-transparent floaters that joined a cup would otherwise stretch its box over the room.
+    """
     lab = np.asarray(labels)
     valid = np.flatnonzero(lab >= 0)
     order = valid[np.argsort(lab[valid], kind="stable")]
     bounds = np.searchsorted(lab[order], np.arange(n_clusters + 1))
+    opaque = None if opacities is None or min_opacity <= 0 else np.asarray(opacities) >= min_opacity
     out = []
     for c in range(n_clusters):
         members = order[bounds[c] : bounds[c + 1]]
         if len(members) == 0:
             raise ValueError(f"cluster {c} has no members")
+        if opaque is not None and int(opaque[members].sum()) >= MIN_BOX_MEMBERS:
+            members = members[opaque[members]]
         out.append(fit_obb(means[members], sor_neighbors, sor_std))
     return out
+
+
+MIN_BOX_MEMBERS = 4
+"""Fewest members at least ``graph.box_opacity`` opaque for a box to be fitted to them alone."""
 
 
 def intra_candidates(obbs: Sequence[OBB], owner: np.ndarray, max_gap: float) -> np.ndarray:
@@ -211,7 +224,8 @@ def build_scene_graph(scene, hierarchy, lift, cfg, encoder, *, model=None, camer
         raise InputError(None, f"graph.intra_level must be in 1..{n_levels - 1} (levels below the top), got {cfg.intra_level}")
     means = np.asarray(scene.means, np.float64)
     sizes = [len(s) for s in hierarchy.sizes]
-    obbs = {li + 1: cluster_boxes(means, labels[li], sizes[li], cfg.sor_neighbors, cfg.sor_std) for li in (intra, top)}
+    opac = getattr(scene, "opacities", None)
+    obbs = {li + 1: cluster_boxes(means, labels[li], sizes[li], cfg.sor_neighbors, cfg.sor_std, opac, cfg.box_opacity) for li in (intra, top)}
     inter_e = candidate_edges(obbs[top + 1], cfg.candidate_gap)
     owner = ancestors(hierarchy.parents, intra)
     intra_e = intra_candidates(obbs[intra + 1], owner, cfg.candidate_gap)

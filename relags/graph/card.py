@@ -69,6 +69,8 @@ def _features_lines(meta: dict, data: dict, cfg: dict) -> list[str]:
            + ", ".join(f"`lift.{k}={v}`" for k, v in {**_PAPER_LIFT, **data.get("lift", {})}.items())
            + ("" if "lift" in data else " (models from before that setting record none; it was the only rule then)")
            + " (docs/hierarchy.md)."] if data.get("processed") else []),
+        *(["- Node boxes of those scenes fitted with " + ", ".join(f"`graph.{k}={v}`" for k, v in data["boxes"].items())
+           + " (docs/relations.md)."] if data.get("processed") and "boxes" in data else []),
         f"- Geometry frame: `{meta.get('geometry_frame', 'world')}`"
         + (" (boxes turned to the first camera's horizontal axes, docs/relations.md)." if meta.get("geometry_frame") == "reference_view" else "."),
     ]

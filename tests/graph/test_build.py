@@ -147,3 +147,21 @@ def test_llm_source_renders_marks_and_lifts_planted_relations(hash_encoder, monk
     assert len(fake.requests) == 2 and (e.source == "llm").all()
     got = {(lv, s, d): p[0] for lv, s, d, p in zip(e.level, e.src, e.dst, e.predicates)}
     assert got == {(2, 1, 2): "standing on", (3, 2, 1): "close by", (3, 1, 0): "standing on", (3, 2, 0): "standing on"}
+
+
+def test_boxes_leave_out_the_translucent_floaters_of_a_cluster_and_fall_back_to_all_members():
+    from relags.graph.build import cluster_boxes
+
+    rng = np.random.default_rng(0)
+    cup = np.c_[rng.uniform(-0.04, 0.04, (30, 2)), rng.uniform(0.75, 0.86, 30)]  # a cup on a table
+    floaters = rng.uniform([-1, -1, 0.5], [1, 1, 1.3], (10, 3))  # opacity 0.005-0.05, up to a metre off
+    means = np.r_[cup, floaters, floaters[:3] + 5.0]
+    labels = np.r_[np.zeros(40, int), np.ones(3, int)]
+    opac = np.r_[np.full(30, 0.95), rng.uniform(0.005, 0.05, 10), [0.9, 0.9, 0.01]]
+    plain = cluster_boxes(means, labels, 2, 0)
+    cup_box, few = cluster_boxes(means, labels, 2, 0, opacities=opac, min_opacity=0.5)
+    assert plain[0].half_extents.max() > 0.5  # the floaters stretch the cup's box
+    assert cup_box.half_extents.max() < 0.08 and np.allclose(cup_box.center[:2], 0, atol=0.02)
+    # two opaque members are under MIN_BOX_MEMBERS: the box is fitted to all three, as without the rule
+    np.testing.assert_allclose(few.center, plain[1].center)
+    np.testing.assert_allclose(few.half_extents, plain[1].half_extents)

@@ -47,3 +47,16 @@ def test_the_card_names_the_lifting_rule_of_its_processed_training_scenes():
     assert f"{paper} (models from before that setting record none" in render_model_card(meta)
     meta["training"]["data"]["lift"] = lift_rules()
     assert f"lifted with `lift.view_weight={lift.view_weight}`, `lift.rofa_center={lift.rofa_center}` (docs" in render_model_card(meta)
+
+
+def test_the_card_names_the_box_rule_of_its_processed_training_scenes():
+    from flows.commands.train_gnn import box_rules
+    from relags.config import RunConfig
+
+    meta = json.loads(SHIPPED_MODEL.with_suffix(".json").read_text())
+    assert box_rules() == {"box_opacity": RunConfig().graph.box_opacity}
+    # the shipped model was trained on boxes fitted to every member of a cluster, floaters included
+    assert meta["training"]["data"]["boxes"] == {"box_opacity": 0.0}
+    assert "- Node boxes of those scenes fitted with `graph.box_opacity=0.0` (docs/relations.md)." in render_model_card(meta)
+    meta["training"]["data"].pop("boxes")
+    assert "Node boxes of those scenes" not in render_model_card(meta)

@@ -32,7 +32,9 @@ Session 11 regenerated the graphs after lifting's labelled view weights and the 
 blind join (the model was not retrained): 0.848 on them (0.818 on the graphs before). Session 12
 regenerated them after the mask split of superpoints (``hierarchy.mask_split``): 0.839. Session 13
 regenerated them after ROFA's median and MAD (``lift.rofa_center``): 0.839 (0.856 with an earlier form of it).
-Session 15 regenerated them after the coarser levels' veto in region growing (``hierarchy.merge_veto``): 0.839."""
+Session 15 regenerated them after the coarser levels' veto in region growing (``hierarchy.merge_veto``): 0.839;
+then after boxes fitted to the opaque members (``graph.box_opacity``; the model was trained on boxes of every
+member): 0.861."""
 
 
 def test_the_shipped_model_and_its_card_are_in_the_package():
