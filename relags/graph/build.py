@@ -75,6 +75,10 @@ def empty_edges() -> pd.DataFrame:
     return pd.DataFrame({c: pd.Series(dtype="int32" if c in ("level", "src", "dst") else object) for c in EDGE_COLUMNS})
 
 
+MIN_BOX_MEMBERS = 4
+"""Fewest members at least ``graph.box_opacity`` opaque for a box to be fitted to them alone."""
+
+
 def cluster_boxes(means: np.ndarray, labels: np.ndarray, n_clusters: int, sor_neighbors: int = 20, sor_std: float = 2.0,
                   opacities: np.ndarray | None = None, min_opacity: float = 0.0) -> list[OBB]:
     """One box per cluster id 0..n_clusters−1 from the member centres (``labels`` (N,), −1 ignored).
@@ -97,10 +101,6 @@ def cluster_boxes(means: np.ndarray, labels: np.ndarray, n_clusters: int, sor_ne
             members = members[opaque[members]]
         out.append(fit_obb(means[members], sor_neighbors, sor_std))
     return out
-
-
-MIN_BOX_MEMBERS = 4
-"""Fewest members at least ``graph.box_opacity`` opaque for a box to be fitted to them alone."""
 
 
 def intra_candidates(obbs: Sequence[OBB], owner: np.ndarray, max_gap: float) -> np.ndarray:
@@ -224,8 +224,8 @@ def build_scene_graph(scene, hierarchy, lift, cfg, encoder, *, model=None, camer
         raise InputError(None, f"graph.intra_level must be in 1..{n_levels - 1} (levels below the top), got {cfg.intra_level}")
     means = np.asarray(scene.means, np.float64)
     sizes = [len(s) for s in hierarchy.sizes]
-    opac = getattr(scene, "opacities", None)
-    obbs = {li + 1: cluster_boxes(means, labels[li], sizes[li], cfg.sor_neighbors, cfg.sor_std, opac, cfg.box_opacity) for li in (intra, top)}
+    obbs = {li + 1: cluster_boxes(means, labels[li], sizes[li], cfg.sor_neighbors, cfg.sor_std, scene.opacities, cfg.box_opacity)
+            for li in (intra, top)}
     inter_e = candidate_edges(obbs[top + 1], cfg.candidate_gap)
     owner = ancestors(hierarchy.parents, intra)
     intra_e = intra_candidates(obbs[intra + 1], owner, cfg.candidate_gap)

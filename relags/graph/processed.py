@@ -73,7 +73,7 @@ def _relations(rel_file: Path) -> tuple[dict[int, str], list[tuple[int, int, int
     return objects, rels
 
 
-def processed_scan(name: str, gt_dir: Path, ctx, frame: str, min_purity: float = 0.6, sor=(20, 2.0), box_opacity: float = 0.5) -> ScanGraph:
+def processed_scan(name: str, gt_dir: Path, ctx, frame: str, min_purity: float = 0.6, sor=(20, 2.0), box_opacity: float | None = None) -> ScanGraph:
     """One training graph from a processed scene.
 
     Args:
@@ -84,8 +84,9 @@ def processed_scan(name: str, gt_dir: Path, ctx, frame: str, min_purity: float =
         frame: the model's geometry frame (:data:`relags.graph.frame.FRAMES`).
         min_purity: see :func:`cluster_instances`.
         sor: statistical outlier removal of the box fit (the graph stage's defaults).
-        box_opacity: ``graph.box_opacity`` of the box fit (the graph stage's default).
+        box_opacity: ``graph.box_opacity`` of the box fit (None: the graph stage's default).
     """
+    from relags.config import GraphConfig
     from relags.graph.build import cluster_boxes
 
     hier, lift = ctx.hierarchy(), ctx.lift()
@@ -97,7 +98,8 @@ def processed_scan(name: str, gt_dir: Path, ctx, frame: str, min_purity: float =
     objects, rels = _relations(gt_dir / "3dssg" / "relationships.json")
     owner = cluster_instances(top, inst, m, min_purity)
     scene = ctx.scene()
-    obbs = cluster_boxes(np.asarray(scene.means, np.float64), top, m, *sor, scene.opacities, box_opacity)
+    obbs = cluster_boxes(np.asarray(scene.means, np.float64), top, m, *sor, scene.opacities,
+                        GraphConfig().box_opacity if box_opacity is None else box_opacity)
     obbs = rotate_obbs(obbs, frame_yaw(frame, ctx.cameras()))
     by_inst: dict[int, list[int]] = {}
     for c, i in enumerate(owner):

@@ -113,15 +113,15 @@ def primitive_adjacency(graph: PrimitiveGraph, prim, sizes, cache: ViewLabels, l
     would not join them), the agreement caps this one: two primitives that the object masks put in
     different objects are not one part either.
     """
-    adj = _pair_adjacency(graph, prim, sizes, cache, level, False)
+    adj, _ = _pair_adjacency(graph, prim, sizes, cache, level)
     for lv, thres in veto:
-        cap, seen = _pair_adjacency(graph, prim, sizes, cache, lv, True)
+        cap, seen = _pair_adjacency(graph, prim, sizes, cache, lv)
         adj = np.where(seen & (cap < thres), np.minimum(adj, cap), adj)
     return adj[graph.pair]
 
 
-def _pair_adjacency(graph: PrimitiveGraph, prim, sizes, cache: ViewLabels, level: int, seen: bool):
-    """(Q,) adj per unordered pair at one level, and with ``seen`` also where it was co-observed."""
+def _pair_adjacency(graph: PrimitiveGraph, prim, sizes, cache: ViewLabels, level: int) -> tuple[np.ndarray, np.ndarray]:
+    """(Q,) adj per unordered pair at one level, and (Q,) bool: the pair was co-observed there."""
     num = np.zeros(graph.ps.size, np.float64)
     den = np.zeros(graph.ps.size, np.float64)
     for v in range(cache.n_views):
@@ -131,7 +131,7 @@ def _pair_adjacency(graph: PrimitiveGraph, prim, sizes, cache: ViewLabels, level
         a_ptr, a_mask, a_val, cov = view_histograms(idx, lab, prim, sizes)
         merge_kernels.accumulate_pairs(graph.ps, graph.pt, a_ptr, a_mask, a_val, cov, num, den)
     pair_adj = np.divide(num, den, out=np.zeros_like(num), where=den > 0)
-    return (pair_adj, den > 0) if seen else pair_adj
+    return pair_adj, den > 0
 
 
 def merge_level(
