@@ -13,12 +13,13 @@ import numpy as np
 
 from relags.config import HierarchyConfig, LiftConfig, RenderConfig
 from relags.errors import InputError
-from relags.hierarchy.blind import join_blind_top
+from relags.hierarchy.blind import join_blind_top, labelled_anywhere
 from relags.hierarchy.features import splat_normals, view_colors
 from relags.hierarchy.knn import KnnGraph, knn_graph_6d, knn_points
 from relags.hierarchy.merge import merge_levels
 from relags.hierarchy.reweight import EdgeVotes, reweight_distances
 from relags.hierarchy.mask_split import split_by_masks
+from relags.hierarchy.floaters import floater_mask, separate_floaters
 from relags.hierarchy.superpoints import cut_pursuit_features, edge_weights, join_isolated, superpoints
 from relags.hierarchy.views import ViewLabels, trace_views
 from relags.scene import Camera, GaussianScene, ViewLanguage
@@ -155,6 +156,8 @@ def build_hierarchy(
     gauss_nbr = knn_points(sub.means, cfg.adj_knn).index
     levels, _ = merge_levels(sp, gauss_nbr, cache, cfg.thres_connect, cfg.small_max_primitives, cfg.small_min_gaussians, cfg.merge_veto)
     levels[-1], n_joined = join_blind_top(levels[-1], sub.means, rgb, graph, cache.idx[-1], cfg, levels[-2] if len(levels) > 1 else None, sub.opacities)
+    if cfg.floater_opacity > 0:
+        levels = separate_floaters(levels, floater_mask(sub.opacities, _labelled_any_level(sub.n, cache), cfg.floater_opacity))
     t["merge"] = time.perf_counter() - t0
 
     sp_full = np.full(n_in, -1, np.int32)
@@ -163,6 +166,14 @@ def build_hierarchy(
     secs = {k: round(v, 2) for k, v in t.items()}
     log.info("hierarchy: %s clusters per level (%d blind joined), %s", [int(s.size) for s in h.sizes], n_joined, secs)
     return h
+
+
+def _labelled_any_level(n: int, cache) -> np.ndarray:
+    """(N,) bool: the Gaussian holds a mask label in some view at some level."""
+    out = np.zeros(n, bool)
+    for idx in cache.idx:
+        out |= labelled_anywhere(n, idx)
+    return out
 
 
 def _checked_keep(keep, n_in: int) -> np.ndarray:
