@@ -153,11 +153,7 @@ def build_hierarchy(
     t["mask_split"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    gauss_nbr = knn_points(sub.means, cfg.adj_knn).index
-    levels, _ = merge_levels(sp, gauss_nbr, cache, cfg.thres_connect, cfg.small_max_primitives, cfg.small_min_gaussians, cfg.merge_veto)
-    levels[-1], n_joined = join_blind_top(levels[-1], sub.means, rgb, graph, cache.idx[-1], cfg, levels[-2] if len(levels) > 1 else None, sub.opacities)
-    if cfg.floater_opacity > 0:
-        levels = separate_floaters(levels, floater_mask(sub.opacities, _labelled_any_level(sub.n, cache), cfg.floater_opacity))
+    levels, n_joined = _levels(sub, sp, rgb, graph, cache, cfg)
     t["merge"] = time.perf_counter() - t0
 
     sp_full = np.full(n_in, -1, np.int32)
@@ -166,6 +162,18 @@ def build_hierarchy(
     secs = {k: round(v, 2) for k, v in t.items()}
     log.info("hierarchy: %s clusters per level (%d blind joined), %s", [int(s.size) for s in h.sizes], n_joined, secs)
     return h
+
+
+def _levels(sub: GaussianScene, sp, rgb, graph: KnnGraph, cache, cfg: HierarchyConfig) -> tuple[list, int]:
+    """§3d's levels over the superpoints ``sp``, the blind top-level clusters joined, the floaters
+    apart (``hierarchy.floater_opacity``); and the number of blind clusters joined."""
+    gauss_nbr = knn_points(sub.means, cfg.adj_knn).index
+    levels, _ = merge_levels(sp, gauss_nbr, cache, cfg.thres_connect, cfg.small_max_primitives, cfg.small_min_gaussians, cfg.merge_veto)
+    below = levels[-2] if len(levels) > 1 else None
+    levels[-1], n_joined = join_blind_top(levels[-1], sub.means, rgb, graph, cache.idx[-1], cfg, below, sub.opacities)
+    if cfg.floater_opacity > 0:
+        levels = separate_floaters(levels, floater_mask(sub.opacities, _labelled_any_level(sub.n, cache), cfg.floater_opacity))
+    return levels, n_joined
 
 
 def _labelled_any_level(n: int, cache) -> np.ndarray:
