@@ -34,7 +34,8 @@ regenerated them after the mask split of superpoints (``hierarchy.mask_split``):
 regenerated them after ROFA's median and MAD (``lift.rofa_center``): 0.839 (0.856 with an earlier form of it).
 Session 15 regenerated them after the coarser levels' veto in region growing (``hierarchy.merge_veto``): 0.839;
 then after boxes fitted to the opaque members (``graph.box_opacity``; the model was trained on boxes of every
-member): 0.861."""
+member): 0.861. Session 16 regenerated them after floaters leave the clusters they float near
+(``hierarchy.floater_opacity``; their featureless companions are nodes of the graphs): 0.858."""
 
 
 def test_the_shipped_model_and_its_card_are_in_the_package():
