@@ -172,16 +172,9 @@ def _levels(sub: GaussianScene, sp, rgb, graph: KnnGraph, cache, cfg: HierarchyC
     below = levels[-2] if len(levels) > 1 else None
     levels[-1], n_joined = join_blind_top(levels[-1], sub.means, rgb, graph, cache.idx[-1], cfg, below, sub.opacities)
     if cfg.floater_opacity > 0:
-        levels = separate_floaters(levels, floater_mask(sub.opacities, _labelled_any_level(sub.n, cache), cfg.floater_opacity))
+        labelled = labelled_anywhere(sub.n, [idx for per_level in cache.idx for idx in per_level])  # any view, any level
+        levels = separate_floaters(levels, floater_mask(sub.opacities, labelled, cfg.floater_opacity))
     return levels, n_joined
-
-
-def _labelled_any_level(n: int, cache) -> np.ndarray:
-    """(N,) bool: the Gaussian holds a mask label in some view at some level."""
-    out = np.zeros(n, bool)
-    for idx in cache.idx:
-        out |= labelled_anywhere(n, idx)
-    return out
 
 
 def _checked_keep(keep, n_in: int) -> np.ndarray:

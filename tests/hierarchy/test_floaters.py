@@ -38,10 +38,7 @@ def test_separate_floaters_matches_the_loop_reference_and_nests(seed):
     levels = _nested(rng, n, (60, 20, 6))
     op = np.where(rng.random(n) < 0.3, rng.uniform(0.001, 0.2, n), rng.uniform(0.5, 1.0, n))
     idx = [[np.sort(rng.choice(n, rng.integers(0, 120), replace=False)).astype(np.int32) for _ in range(4)] for _ in range(3)]
-    seen = np.zeros(n, bool)
-    for per_view in idx:
-        for i in per_view:
-            seen |= labelled_anywhere(n, [i])
+    seen = labelled_anywhere(n, [i for per_level in idx for i in per_level])
     got = separate_floaters(levels, floater_mask(op, seen, 0.1))
     want = separate_floaters_loop(levels, op, idx, 0.1)
     fl = floater_mask(op, seen, 0.1)
@@ -84,9 +81,8 @@ def floaters_before_plate():
     pick = np.flatnonzero(box == 1)[:k]
     extra = scene.subset(pick)
     extra = replace(extra, means=pos.astype(np.float32), opacities=rng.uniform(0.01, 0.05, k).astype(np.float32))
-    both = scene.subset(np.arange(scene.n))
-    cat = {f: np.concatenate([getattr(both, f), getattr(extra, f)]) for f in ("means", "scales", "quats", "opacities", "sh")}
-    scene = replace(both, **cat)
+    cat = {f: np.concatenate([getattr(scene, f), getattr(extra, f)]) for f in ("means", "scales", "quats", "opacities", "sh")}
+    scene = replace(scene, **cat)
     box = np.concatenate([box, np.full(k, -1)])
     K = np.array([[60, 0, 40], [0, 60, 30], [0, 0, 1.0]])
     cams = [Camera(look_at((dx, -4.0, 0.0), (0, 0, 0)), K, 80, 60, name=f"v{i}") for i, dx in enumerate((-0.3, 0.0, 0.3))]
@@ -104,9 +100,7 @@ def test_floaters_in_front_of_a_plate_leave_its_clusters(floaters_before_plate):
     got = {}
     for t in (0.0, HierarchyConfig().floater_opacity):
         h = build_hierarchy(scene, cams, views, HierarchyConfig(floater_opacity=t))
-        seen = np.zeros(scene.n, bool)
-        for per_view in h.view_labels.idx:
-            seen |= labelled_anywhere(scene.n, per_view)
+        seen = labelled_anywhere(scene.n, [i for per_level in h.view_labels.idx for i in per_level])
         assert not seen[fl].any()  # no view labels a floater
         got[t] = [np.isin(lab, np.unique(lab[plate])) for lab in h.labels]  # the plate's clusters, per level
     assert any(g[fl].any() for g in got[0.0]), "off: some floaters share a cluster with the plate"
