@@ -14,6 +14,7 @@ import numpy as np
 from relags.config import HierarchyConfig, LiftConfig, RenderConfig
 from relags.errors import InputError
 from relags.hierarchy.blind import join_blind_top, labelled_anywhere
+from relags.hierarchy.bridge import bridge_top
 from relags.hierarchy.features import splat_normals, view_colors
 from relags.hierarchy.knn import KnnGraph, knn_graph_6d, knn_points
 from relags.hierarchy.merge import merge_levels
@@ -165,15 +166,19 @@ def build_hierarchy(
 
 
 def _levels(sub: GaussianScene, sp, rgb, graph: KnnGraph, cache, cfg: HierarchyConfig) -> tuple[list, int]:
-    """§3d's levels over the superpoints ``sp``, the blind top-level clusters joined, the floaters
-    apart (``hierarchy.floater_opacity``); and the number of blind clusters joined."""
+    """§3d's levels over the superpoints ``sp``, top-level clusters the masks hold together across a
+    gap joined (``hierarchy.bridge_gap``), the blind top-level clusters joined, the floaters apart
+    (``hierarchy.floater_opacity``); and the number of blind clusters joined."""
     gauss_nbr = knn_points(sub.means, cfg.adj_knn).index
     levels, _ = merge_levels(sp, gauss_nbr, cache, cfg.thres_connect, cfg.small_max_primitives, cfg.small_min_gaussians, cfg.merge_veto)
+    labelled = labelled_anywhere(sub.n, [idx for per_level in cache.idx for idx in per_level])  # any view, any level
+    floater = floater_mask(sub.opacities, labelled, cfg.floater_opacity) if cfg.floater_opacity > 0 else np.zeros(sub.n, bool)
+    if cfg.bridge_gap > 0:
+        levels[-1], _ = bridge_top(levels[-1], sub.means, gauss_nbr, ~floater, cache, cfg.thres_connect[-1], cfg.bridge_gap, cfg.bridge_views)
     below = levels[-2] if len(levels) > 1 else None
     levels[-1], n_joined = join_blind_top(levels[-1], sub.means, rgb, graph, cache.idx[-1], cfg, below, sub.opacities)
     if cfg.floater_opacity > 0:
-        labelled = labelled_anywhere(sub.n, [idx for per_level in cache.idx for idx in per_level])  # any view, any level
-        levels = separate_floaters(levels, floater_mask(sub.opacities, labelled, cfg.floater_opacity))
+        levels = separate_floaters(levels, floater)
     return levels, n_joined
 
 
