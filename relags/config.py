@@ -157,6 +157,7 @@ class QueryConfig:
     pass_through: bool = F(True, "The tree search looks through a cluster whose only child holds all of it but min_child_fraction (the same Gaussians one level down), comparing the grandchildren with the cluster's score (ours; the paper stops there; docs/evaluation.md, Queries).")
     split_drop: float = F(0.25, "The tree search replaces a cluster none of whose children scores higher by its children within descend_margin of it, when its children with a feature holding >= split_share of it score this much or more below it: a mixture of objects (ours; docs/evaluation.md, Queries); 0 = the paper's rule.")
     split_share: float = F(0.1, "... the share of the cluster's Gaussians those low-scoring children must hold.")
+    match_gap: float = F(0.15, "The tree search keeps, of the matches before the paper's largest drop, those scoring within this of the best (ours, docs/evaluation.md, Queries): a 'table' query whose table scores 0.995 does not also return the coffee table at 0.795; <= 0 = the paper's cut alone.")
     triplet_pass_through: bool = F(True, "... and so does the triplet search's candidate descent.")
     triplet_top: int = F(10, "Subject/object candidates per triplet query.")
     triplet_min_size: int = F(300, "Triplet candidates of <= this many Gaussians are dropped (at the size_reference scale).")

@@ -189,7 +189,10 @@ def tree_search(
     min_root = scaled_size(cfg.min_root_size, _scene_size(hierarchy), cfg.size_reference)
     cands = _candidates(scores, hierarchy, cfg.top_roots, min_root, cfg.keep_roots, cfg.min_child_fraction, cfg.descend_margin,
                         pass_through=cfg.pass_through, split=(cfg.split_drop, cfg.split_share), features=features)
-    keep = largest_drop_cut(np.array([m.score for m in cands]))
+    scores_sorted = np.array([m.score for m in cands])
+    keep = largest_drop_cut(scores_sorted)
+    if cfg.match_gap > 0 and keep > 1:  # ours: matches far below the best are another thing
+        keep = int(np.count_nonzero(scores_sorted[:keep] >= scores_sorted[0] - cfg.match_gap))
     matches = tuple(cands[:keep])
     return QueryResult(_gaussians(np.asarray(hierarchy.labels), matches), matches)
 

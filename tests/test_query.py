@@ -150,6 +150,24 @@ def test_two_equally_good_objects_are_both_returned_and_the_largest_drop_cuts_th
     assert n == 400
 
 
+def test_matches_far_below_the_best_are_cut_even_before_the_largest_drop():
+    # a table 0.995, a coffee table 0.79, a desk 0.69, then a wall far below: the paper's largest
+    # drop (0.69 -> 0.1) keeps three; the match gap keeps the table alone
+    l3 = np.repeat(np.arange(4), 100)
+    h = hierarchy_from_labels(np.stack([l3, l3, l3]))
+    mug, x = AX["mug"], AX["x"]
+    f3 = [mug + 0.1 * x, mug + 0.78 * x, mug + 1.05 * x, x - 0.1 * mug]
+    feats = [np.stack([unit(v) for v in f3])] * 3
+    scores = [float(unit(v) @ unit(mug)) for v in f3]
+    assert scores[0] > 0.99 and 0.75 < scores[1] < 0.83 and 0.65 < scores[2] < 0.72 and scores[3] < 0.0
+    paper = tree_search(mug, feats, h, replace(QueryConfig(), match_gap=0.0))
+    assert [m.cluster for m in paper.matches] == [0, 1, 2]
+    ours = tree_search(mug, feats, h)
+    assert [m.cluster for m in ours.matches] == [0] and ours.gaussians.shape == (100,)
+    wide = tree_search(mug, feats, h, replace(QueryConfig(), match_gap=0.25))
+    assert [m.cluster for m in wide.matches] == [0, 1]
+
+
 def test_a_single_candidate_is_kept_and_small_roots_are_dropped():
     l3 = np.r_[np.zeros(100, int), np.ones(50, int)]  # object 1 has exactly 50 Gaussians: dropped
     h = hierarchy_from_labels(np.stack([l3, l3, l3]))
@@ -236,7 +254,7 @@ def test_tree_search_matches_the_recursive_reference_on_random_hierarchies(seed)
     feats = [f1.astype(np.float32), f2.astype(np.float32), f3.astype(np.float32)]
     text = rng.normal(size=d).astype(np.float32)
     cfg = QueryConfig(min_root_size=200, top_roots=6, keep_roots=4, min_child_fraction=0.05, size_reference=0)
-    cfg = replace(cfg, pass_through=bool(seed % 2), split_drop=(0.0, 0.05, 0.1)[seed % 3])
+    cfg = replace(cfg, pass_through=bool(seed % 2), split_drop=(0.0, 0.05, 0.1)[seed % 3], match_gap=(0.0, 0.15, 0.05, 0.3)[seed % 4])
     if cfg.split_drop > 0:  # a child of every other cluster carries its parent's feature: mixtures to split
         for f_lo, f_hi, par in ((feats[0], feats[1], h.parents[0]), (feats[1], feats[2], h.parents[1])):
             for c in range(len(f_hi)):
@@ -250,7 +268,7 @@ def test_tree_search_matches_the_recursive_reference_on_random_hierarchies(seed)
     ref, gauss = tree_search_ref(
         text, feats, h.labels, h.parents, h.sizes,
         cfg.top_roots, cfg.min_root_size, cfg.keep_roots, cfg.min_child_fraction, cfg.descend_margin, cfg.pass_through,
-        cfg.split_drop, cfg.split_share,
+        cfg.split_drop, cfg.split_share, cfg.match_gap,
     )  # fmt: skip
     assert [(m.level, m.cluster) for m in r.matches] == [(lv, c) for lv, c, _ in ref]
     np.testing.assert_allclose([m.score for m in r.matches], [s for _, _, s in ref], rtol=1e-5, atol=1e-6)

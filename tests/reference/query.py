@@ -16,7 +16,7 @@ def cos(a, b):
 
 def tree_search_ref(
     text, features, labels, parents, sizes, top_roots=10, min_root_size=50, keep_roots=5, min_frac=0.01, margin=0.0,
-    pass_through=False, split_drop=0.0, split_share=0.1,
+    pass_through=False, split_drop=0.0, split_share=0.1, match_gap=0.0,
 ):
     L = len(features)
     score = [[cos(f, text) for f in feats] for feats in features]
@@ -61,6 +61,8 @@ def tree_search_ref(
         drops = [s[i] - s[i + 1] for i in range(len(s) - 1)]
         big = max(drops)
         keep = len(s) if big <= 0 else drops.index(big) + 1
+    if match_gap > 0 and keep > 1:
+        keep = sum(1 for x in s[:keep] if x >= s[0] - match_gap)
     chosen = found[:keep]
     gauss = sorted(
         {i for i in range(len(labels[0])) for lv, c in chosen if labels[lv][i] == c}
