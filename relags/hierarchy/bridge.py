@@ -28,6 +28,9 @@ from relags.hierarchy import merge_kernels
 from relags.hierarchy.merge import view_histograms
 from relags.hierarchy.views import ViewLabels
 
+_PAIR_CHUNK = 1 << 20
+"""Cluster pairs whose boxes are compared at once (memory: about 100 bytes each)."""
+
 
 def cluster_boxes(top: Int[np.ndarray, "N"], means: Float[np.ndarray, "N 3"], solid: Bool[np.ndarray, "N"], m: int) -> tuple[np.ndarray, np.ndarray]:
     """(M, 3) lower and upper corners of each cluster's solid Gaussians (NaN for a cluster with none)."""
@@ -44,12 +47,18 @@ def candidate_pairs(top, gauss_nbr, lo, hi, gap: float) -> tuple[np.ndarray, np.
     """Pairs (s < t) whose boxes lie within ``gap`` × the smaller diagonal and that no 8-NN edge links."""
     m = lo.shape[0]
     diag = np.linalg.norm(hi - lo, axis=1)
-    s, t = np.triu_indices(m, 1)
-    ok = np.isfinite(diag[s]) & np.isfinite(diag[t])
-    s, t = s[ok], t[ok]
-    box_gap = np.linalg.norm(np.maximum(0.0, np.maximum(lo[s] - hi[t], lo[t] - hi[s])), axis=1)
-    near = box_gap <= gap * np.minimum(diag[s], diag[t])
-    s, t = s[near], t[near]
+    rows = max(1, _PAIR_CHUNK // max(m, 1))
+    ss, ts = [], []
+    for a in range(0, m, rows):  # row blocks of the upper triangle: memory bounded for thousands of clusters
+        s, t = np.nonzero(np.arange(a, min(a + rows, m))[:, None] < np.arange(m)[None, :])
+        s += a
+        ok = np.isfinite(diag[s]) & np.isfinite(diag[t])
+        s, t = s[ok], t[ok]
+        box_gap = np.linalg.norm(np.maximum(0.0, np.maximum(lo[s] - hi[t], lo[t] - hi[s])), axis=1)
+        near = box_gap <= gap * np.minimum(diag[s], diag[t])
+        ss.append(s[near])
+        ts.append(t[near])
+    s, t = np.concatenate(ss) if ss else np.zeros(0, np.int64), np.concatenate(ts) if ts else np.zeros(0, np.int64)
     i, c = np.nonzero(gauss_nbr >= 0)
     a, b = top[i].astype(np.int64), top[gauss_nbr[i, c]].astype(np.int64)
     linked = np.unique(np.minimum(a, b) * m + np.maximum(a, b))

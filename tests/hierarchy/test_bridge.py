@@ -98,3 +98,17 @@ def test_a_plant_whose_leaves_float_above_its_pot_is_one_top_level_cluster(plant
     assert not set(top_on[wall]) & set(top_on[pot | leaves])  # the wall is not part of it
     for lo_off, lo_on in zip(off.labels[:-1], on.labels[:-1]):  # the finer levels do not change
         np.testing.assert_array_equal(lo_off, lo_on)
+
+
+def test_candidate_pairs_are_the_same_in_small_row_blocks(monkeypatch):
+    from relags.hierarchy import bridge
+    from relags.hierarchy.bridge import candidate_pairs, cluster_boxes
+
+    top, means, nbr, solid, _ = _random_case(2)
+    lo, hi = cluster_boxes(top, means, solid, int(top.max()) + 1)
+    whole = candidate_pairs(top, nbr, lo, hi, 2.0)
+    monkeypatch.setattr(bridge, "_PAIR_CHUNK", 7)  # blocks of one row
+    blocks = candidate_pairs(top, nbr, lo, hi, 2.0)
+    assert whole[0].size > 3
+    for w, b in zip(whole, blocks):
+        np.testing.assert_array_equal(w, b)
