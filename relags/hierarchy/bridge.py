@@ -12,7 +12,7 @@ The rule. Two top-level clusters that no 8-NN edge links join when
 - they are both labelled in at least ``hierarchy.bridge_views`` views of the last level's masks,
 - and their agreement there, adj(s, t) of §3d over whole clusters, reaches the last level's
   ``thres_connect``: the threshold at which region growing joins two neighbours.
-Joins are transitive (union-find). Only the last level changes, so the levels still nest; a
+Joins are transitive (connected components). Only the last level changes, so the levels still nest; a
 joined cluster takes the lowest id of its members and the ids stay in that order.
 
 ``tests/reference/hierarchy_bridge.py`` is the loop reference.
@@ -22,10 +22,11 @@ from __future__ import annotations
 
 import numpy as np
 from jaxtyping import Bool, Float, Int
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from relags.hierarchy import merge_kernels
-from relags.hierarchy.merge import view_histograms
+from relags.hierarchy.merge import pair_adjacency
 from relags.hierarchy.views import ViewLabels
 
 _PAIR_CHUNK = 1 << 20
@@ -66,41 +67,18 @@ def candidate_pairs(top, gauss_nbr, lo, hi, gap: float) -> tuple[np.ndarray, np.
     return s[free].astype(np.int64), t[free].astype(np.int64)
 
 
-def pair_agreement(ps, pt, prim, sizes, cache: ViewLabels, level: int) -> tuple[np.ndarray, np.ndarray]:
-    """(Q,) adj(s, t) of §3d at one level for the pairs (ps, pt), and (Q,) the views labelling both."""
-    num = np.zeros(ps.size, np.float64)
-    den = np.zeros(ps.size, np.float64)
-    views = np.zeros(ps.size, np.int64)
-    for v in range(cache.n_views):
-        idx, lab = cache.labelled(level, v)
-        if idx.size == 0 or ps.size == 0:
-            continue
-        a_ptr, a_mask, a_val, cov = view_histograms(idx, lab, prim, sizes)
-        before = den.copy()
-        merge_kernels.accumulate_pairs(ps, pt, a_ptr, a_mask, a_val, cov, num, den)
-        views += den > before
-    return np.divide(num, den, out=np.zeros_like(num), where=den > 0), views
-
-
 def _min_gap(pa: np.ndarray, pb: np.ndarray) -> float:
     small, large = (pa, pb) if len(pa) <= len(pb) else (pb, pa)
     return float(cKDTree(large).query(small, k=1)[0].min())
 
 
-def _union(pairs, m: int) -> np.ndarray:
-    root = np.arange(m)
-
-    def find(x: int) -> int:
-        while root[x] != x:
-            root[x] = root[root[x]]
-            x = root[x]
-        return x
-
-    for s, t in pairs:
-        rs, rt = find(int(s)), find(int(t))
-        if rs != rt:
-            root[max(rs, rt)] = min(rs, rt)
-    return np.array([find(x) for x in range(m)], np.int64)
+def _components(joins, m: int) -> np.ndarray:
+    """(M,) contiguous component id per cluster, components ordered by their lowest member id."""
+    s, t = np.array(joins, np.int64).T
+    _, comp = connected_components(coo_matrix((np.ones(s.size), (s, t)), shape=(m, m)), directed=False)
+    low = np.full(comp.max() + 1, m)
+    np.minimum.at(low, comp, np.arange(m))
+    return np.unique(low[comp], return_inverse=True)[1]
 
 
 def bridge_top(
@@ -122,7 +100,8 @@ def bridge_top(
     lo, hi = cluster_boxes(top, means, solid, m)
     ps, pt = candidate_pairs(top, gauss_nbr, lo, hi, gap)
     sizes = np.bincount(top, minlength=m).astype(np.int64)
-    adj, views = pair_agreement(ps, pt, top, sizes, cache, len(cache.idx) - 1)
+    views = np.zeros(ps.size, np.int64)
+    adj, _ = pair_adjacency(ps, pt, top, sizes, cache, len(cache.idx) - 1, views)
     ok = (adj >= thres) & (views >= min_views)
     diag = np.linalg.norm(hi - lo, axis=1)
     joins = []
@@ -132,6 +111,4 @@ def bridge_top(
             joins.append((s, t))
     if not joins:
         return top.astype(np.int32), 0
-    root = _union(joins, m)
-    _, new = np.unique(root, return_inverse=True)  # roots are the lowest member ids: the order stays
-    return new[top].astype(np.int32), len(joins)
+    return _components(joins, m)[top].astype(np.int32), len(joins)

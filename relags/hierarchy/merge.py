@@ -122,16 +122,24 @@ def primitive_adjacency(graph: PrimitiveGraph, prim, sizes, cache: ViewLabels, l
 
 def _pair_adjacency(graph: PrimitiveGraph, prim, sizes, cache: ViewLabels, level: int) -> tuple[np.ndarray, np.ndarray]:
     """(Q,) adj per unordered pair at one level, and (Q,) bool: the pair was co-observed there."""
-    num = np.zeros(graph.ps.size, np.float64)
-    den = np.zeros(graph.ps.size, np.float64)
+    pair_adj, den = pair_adjacency(graph.ps, graph.pt, prim, sizes, cache, level)
+    return pair_adj, den > 0
+
+
+def pair_adjacency(ps, pt, prim, sizes, cache: ViewLabels, level: int, views: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(Q,) adj(s, t) of §3d at one level for the pairs (ps, pt) and (Q,) its denominator Σ_m c_s c_t
+    (0 where never co-observed); ``views`` (Q,) int, when given, gains 1 per view labelling both."""
+    num = np.zeros(ps.size, np.float64)
+    den = np.zeros(ps.size, np.float64)
     for v in range(cache.n_views):
         idx, lab = cache.labelled(level, v)
-        if idx.size == 0:
+        if idx.size == 0 or ps.size == 0:
             continue
         a_ptr, a_mask, a_val, cov = view_histograms(idx, lab, prim, sizes)
-        merge_kernels.accumulate_pairs(graph.ps, graph.pt, a_ptr, a_mask, a_val, cov, num, den)
-    pair_adj = np.divide(num, den, out=np.zeros_like(num), where=den > 0)
-    return pair_adj, den > 0
+        merge_kernels.accumulate_pairs(ps, pt, a_ptr, a_mask, a_val, cov, num, den)
+        if views is not None:
+            views += (cov[ps] > 0) & (cov[pt] > 0)
+    return np.divide(num, den, out=np.zeros_like(num), where=den > 0), den
 
 
 def merge_level(
