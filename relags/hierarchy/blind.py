@@ -34,6 +34,18 @@ def labelled_anywhere(n: int, idx_per_view) -> Bool[np.ndarray, "N"]:
     return out
 
 
+def weakly_labelled(top: Int[np.ndarray, "N"], labelled: Bool[np.ndarray, "N"], min_share: float) -> Bool[np.ndarray, "N"]:
+    """``labelled`` with the Gaussians of every top-level cluster cleared where fewer than
+    ``min_share`` of its Gaussians are labelled (count < min_share × size): such a cluster counts as
+    blind. ``min_share <= 0`` returns ``labelled`` unchanged."""
+    labelled = np.asarray(labelled, bool)
+    if min_share <= 0 or not len(top):
+        return labelled
+    m = int(top.max()) + 1
+    cnt, size = np.bincount(top[labelled], minlength=m), np.bincount(top, minlength=m)
+    return labelled & ~(cnt < min_share * size)[top]
+
+
 def _votes(cur, blind_g, src_e, dst_e, points, k: int, m: int) -> tuple[np.ndarray, np.ndarray]:
     """(voter region, voted region) pairs: the edges out of the blind clusters, and for a blind
     cluster with none, its Gaussians' k nearest Gaussians outside the blind clusters."""
@@ -225,7 +237,8 @@ def _follow(joined, top, labelled, opaque) -> tuple[np.ndarray, int]:
 def join_blind_top(top, means, rgb, graph: KnnGraph, top_idx_per_view, cfg: HierarchyConfig, below=None, opacities=None) -> tuple[np.ndarray, int]:
     """The last level with its blind clusters joined, and their count: :func:`join_blind` over the
     hierarchy's KNN graph and space (``means``, ``rgb``), a Gaussian counting as labelled when one
-    of ``top_idx_per_view`` (the last level's labelled Gaussians per view) holds it. A unit with no
+    of ``top_idx_per_view`` (the last level's labelled Gaussians per view) holds it and at least
+    ``cfg.blind_min_share`` of its cluster's Gaussians are labelled (:func:`weakly_labelled`). A unit with no
     edge to a labelled cluster votes with its Gaussians' nearest Gaussians outside the blind clusters
     by position when ``cfg.blind_nearest == 'position'`` (ours): such a unit has no edge because its
     colour differs from everything around it (a clock's dark hands on a white face), and in the
@@ -233,7 +246,7 @@ def join_blind_top(top, means, rgb, graph: KnnGraph, top_idx_per_view, cfg: Hier
     ``below`` (the level under the last) and ``cfg.blind_split_opacity`` > 0, blind clusters join
     region by region, a region counting as opaque when most of its Gaussians have an opacity of at
     least that (:func:`join_blind_split`; ``opacities`` None counts every region as opaque)."""
-    seen = labelled_anywhere(len(top), top_idx_per_view)
+    seen = weakly_labelled(top, labelled_anywhere(len(top), top_idx_per_view), cfg.blind_min_share)
     if cfg.blind_nearest not in ("position", "knn"):
         raise ConfigError(None, f"hierarchy.blind_nearest must be 'position' or 'knn', got {cfg.blind_nearest!r}")
     points = np.asarray(means, np.float64) if cfg.blind_nearest == "position" else knn_space(means, rgb, cfg.knn_color_weight)
