@@ -1,5 +1,6 @@
 """Top-level clusters no view labels (an object's hidden back) join the labelled cluster that holds
-most of their KNN edges (else of their nearest Gaussians) (``hierarchy.blind_share``): hand-built graphs, random graphs against the
+most of their KNN edges (else of their nearest Gaussians) (``hierarchy.blind_share``), clusters
+with a labelled share under ``hierarchy.blind_min_share`` counting as blind: hand-built graphs, random graphs against the
 loop reference, and a plate in front of a wall whose back no view shows."""
 
 import sys
@@ -10,11 +11,11 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from reference.hierarchy_blind import join_blind_loop, join_blind_split_loop  # noqa: E402
+from reference.hierarchy_blind import join_blind_loop, join_blind_split_loop, weakly_labelled_loop  # noqa: E402
 
 from relags.config import HierarchyConfig  # noqa: E402
 from relags.hierarchy import build_hierarchy  # noqa: E402
-from relags.hierarchy.blind import join_blind, join_blind_split, join_blind_top, labelled_anywhere, split_blind  # noqa: E402
+from relags.hierarchy.blind import join_blind, join_blind_split, join_blind_top, labelled_anywhere, split_blind, weakly_labelled  # noqa: E402
 from relags.errors import ConfigError  # noqa: E402
 from relags.hierarchy.knn import KnnGraph, knn_graph_6d, knn_points  # noqa: E402
 from relags.references.scenes import SH_C0, boxes_scene, langsplat_view, look_at, masks_from_ids, unit  # noqa: E402
@@ -148,6 +149,36 @@ def test_a_blind_region_with_no_edge_out_joins_the_nearest_by_position_not_by_co
     assert n == 1 and np.all(out[hands] == out[top == 3][0])  # colour: the dark floor 0.25 m away
     with pytest.raises(ConfigError, match="blind_nearest"):
         join_blind_top(top, means, rgb, graph, idx, replace(cfg, blind_nearest="colour"))
+
+
+def test_a_cluster_with_one_stray_label_counts_as_blind_above_its_share():
+    # one of the six hand Gaussians takes a label (a boundary splat under the face's mask): with
+    # blind_min_share 0 the hands are labelled and stay apart; above 1/6 they count as blind and
+    # join the face, as with no label at all
+    means, rgb, top, labelled = clock_hands_scene()
+    hands = np.flatnonzero(top == 2)
+    labelled[hands[0]] = True
+    cfg = HierarchyConfig()
+    graph = knn_graph_6d(means, rgb, 4, cfg.knn_color_weight, np.inf)
+    idx = [np.flatnonzero(labelled)]
+    out, n = join_blind_top(top, means, rgb, graph, idx, replace(cfg, blind_min_share=0.0))
+    assert n == 0 and np.array_equal(out, top)
+    out, n = join_blind_top(top, means, rgb, graph, idx, replace(cfg, blind_min_share=0.15))
+    assert n == 0 and np.array_equal(out, top)  # 1 of 6 = 0.167 labelled: not under 0.15
+    out, n = join_blind_top(top, means, rgb, graph, idx, replace(cfg, blind_min_share=0.2))
+    assert n == 1 and np.all(out[hands] == out[0]) and np.unique(out).size == 3
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_weakly_labelled_matches_the_loop_reference(seed):
+    rng = np.random.default_rng(500 + seed)
+    n, m = int(rng.integers(1, 90)), int(rng.integers(1, 9))
+    top = rng.integers(0, m, n)
+    labelled = rng.random(n) < rng.choice([0.05, 0.2, 0.5, 0.9])
+    share = float(rng.choice([0.0, 0.1, 0.25, 0.3, 0.5, 1.0]))
+    got = weakly_labelled(top, labelled, share)
+    np.testing.assert_array_equal(got, weakly_labelled_loop(top, labelled, share))
+    assert not (got & ~labelled).any()  # it only clears
 
 
 def test_a_translucent_floater_in_the_hands_region_does_not_take_the_hands_to_the_wall():

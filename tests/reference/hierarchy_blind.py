@@ -111,3 +111,16 @@ def join_blind_split_loop(top, below, index, points, labelled, share, solid=None
     final = [j if j in seen else big + t for j, t in zip(joined, top)]
     new = {r: i for i, r in enumerate(sorted(set(final)))}
     return np.array([new[f] for f in final], np.int64), merged
+
+
+def weakly_labelled_loop(top, labelled, min_share):
+    """Same contract as ``weakly_labelled``: cluster by cluster, count its labelled members."""
+    out = [bool(x) for x in labelled]
+    if min_share <= 0:
+        return np.array(out, bool)
+    for c in set(int(t) for t in top):
+        members = [i for i, t in enumerate(top) if int(t) == c]
+        if sum(out[i] for i in members) < min_share * len(members):
+            for i in members:
+                out[i] = False
+    return np.array(out, bool)
