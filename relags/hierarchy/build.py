@@ -21,6 +21,7 @@ from relags.hierarchy.merge import merge_levels
 from relags.hierarchy.reweight import EdgeVotes, reweight_distances
 from relags.hierarchy.mask_split import split_by_masks
 from relags.hierarchy.floaters import floater_mask, separate_floaters
+from relags.hierarchy.unlabelled import follow_labelled
 from relags.hierarchy.superpoints import cut_pursuit_features, edge_weights, join_isolated, superpoints
 from relags.hierarchy.views import ViewLabels, trace_views
 from relags.scene import Camera, GaussianScene, ViewLanguage
@@ -167,7 +168,8 @@ def build_hierarchy(
 
 def _levels(sub: GaussianScene, sp, rgb, graph: KnnGraph, cache, cfg: HierarchyConfig) -> tuple[list, int]:
     """§3d's levels over the superpoints ``sp``, top-level clusters the masks hold together across a
-    gap joined (``hierarchy.bridge_gap``), the blind top-level clusters joined, the floaters apart
+    gap joined (``hierarchy.bridge_gap``), the blind top-level clusters joined, unlabelled Gaussians
+    moved to their labelled neighbours' clusters (``hierarchy.unlabelled_share``), the floaters apart
     (``hierarchy.floater_opacity``); and the number of blind clusters joined."""
     gauss_nbr = knn_points(sub.means, cfg.adj_knn).index
     levels, _ = merge_levels(sp, gauss_nbr, cache, cfg.thres_connect, cfg.small_max_primitives, cfg.small_min_gaussians, cfg.merge_veto)
@@ -177,6 +179,8 @@ def _levels(sub: GaussianScene, sp, rgb, graph: KnnGraph, cache, cfg: HierarchyC
         levels[-1], _ = bridge_top(levels[-1], sub.means, gauss_nbr, ~floater, cache, cfg.thres_connect[-1], cfg.bridge_gap, cfg.bridge_views)
     below = levels[-2] if len(levels) > 1 else None
     levels[-1], n_joined = join_blind_top(levels[-1], sub.means, rgb, graph, cache.idx[-1], cfg, below, sub.opacities)
+    levels, n_moved = follow_labelled(levels, graph.index, labelled, ~labelled & ~floater, cfg.unlabelled_share)
+    log.debug("hierarchy: %d unlabelled Gaussians followed their labelled neighbours", n_moved)
     if cfg.floater_opacity > 0:
         levels = separate_floaters(levels, floater)
     return levels, n_joined

@@ -1,0 +1,75 @@
+"""Gaussians no view labels follow their labelled neighbours (ours, docs/hierarchy.md).
+
+Under ``hierarchy.trace='dominant'`` a Gaussian takes a mask label only where it is the one seen;
+on the synthetic rooms 22–32 % of the kept Gaussians take none in any view at any level: hidden
+faces, contact faces, thin pieces dominant in no pixel. Nothing but cut pursuit then decides
+their cluster, and cut pursuit's regularisation puts small pieces into a neighbour's superpoint:
+a clock's rim into the wall's, a cup's side into the shelf's (docs/status.md, session 18).
+
+After the blind join (``hierarchy.unlabelled_share`` > 0), an unlabelled Gaussian that is not a
+floater moves to another top-level cluster when at least ``share`` of its hierarchy KNN
+neighbours (position and colour, §3a) that hold a label lie in that cluster, and at least
+:data:`MIN_VOTES` of them do. At each lower level it joins its voters' most frequent cluster
+inside the cluster chosen one level up, so the levels still nest. Voters are labelled Gaussians
+only, in one pass: a moved Gaussian does not move others. Cluster ids are renumbered in order.
+
+``tests/reference/hierarchy_unlabelled.py`` is the loop reference.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+from jaxtyping import Bool, Int
+
+MIN_VOTES = 2
+"""Fewest labelled neighbours in the target cluster for an unlabelled Gaussian to move."""
+
+
+def _plurality(owner: np.ndarray, target: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per owner 0..n−1: its most frequent target (ties to the lowest id; −1 where it has none),
+    that target's count and the owner's pair count."""
+    best = np.full(n, -1, np.int64)
+    cnt = np.zeros(n, np.int64)
+    tot = np.bincount(owner, minlength=n)
+    if owner.size == 0:
+        return best, cnt, tot
+    mt = int(target.max()) + 1
+    key, c = np.unique(owner * mt + target, return_counts=True)
+    ko, kt = key // mt, key % mt
+    order = np.lexsort((kt, -c, ko))
+    first = order[np.r_[True, ko[order][1:] != ko[order][:-1]]]
+    best[ko[first]], cnt[ko[first]] = kt[first], c[first]
+    return best, cnt, tot
+
+
+def follow_labelled(
+    levels: Sequence[Int[np.ndarray, "N"]], index: Int[np.ndarray, "N k"], labelled: Bool[np.ndarray, "N"],
+    movable: Bool[np.ndarray, "N"], share: float,
+) -> tuple[list[np.ndarray], int]:
+    """The levels (finest first) with every ``movable`` Gaussian moved where its labelled KNN
+    neighbours (``index``, −1 padded) lie, and the number moved; ``share <= 0`` moves nothing."""
+    given = list(levels)
+    levels = [np.asarray(lv, np.int64) for lv in levels]
+    n = levels[-1].size
+    if share <= 0 or n == 0:
+        return given, 0
+    k = index.shape[1]
+    src = np.repeat(np.arange(n), k)
+    dst = np.asarray(index, np.int64).reshape(-1)
+    ok = (dst >= 0) & np.asarray(movable, bool)[src] & np.asarray(labelled, bool)[np.maximum(dst, 0)]
+    src, dst = src[ok], dst[ok]
+    top = levels[-1]
+    best, cnt, tot = _plurality(src, top[dst], n)
+    move = (best >= 0) & (best != top) & (cnt >= MIN_VOTES) & (cnt >= share * tot)
+    if not move.any():
+        return given, 0
+    out = [lv.copy() for lv in levels]
+    out[-1][move] = best[move]
+    chosen = best
+    for li in range(len(levels) - 2, -1, -1):  # nest: the voters' cluster inside the one chosen above
+        e = move[src] & (levels[li + 1][dst] == chosen[src])
+        chosen, _, _ = _plurality(src[e], levels[li][dst[e]], n)
+        out[li][move] = chosen[move]
+    return [np.unique(lv, return_inverse=True)[1].astype(np.int64) for lv in out], int(move.sum())
