@@ -179,7 +179,7 @@ def _levels(sub: GaussianScene, sp, rgb, graph: KnnGraph, cache, cfg: HierarchyC
         levels[-1], _ = bridge_top(levels[-1], sub.means, gauss_nbr, ~floater, cache, cfg.thres_connect[-1], cfg.bridge_gap, cfg.bridge_views)
     below = levels[-2] if len(levels) > 1 else None
     levels[-1], n_joined = join_blind_top(levels[-1], sub.means, rgb, graph, cache.idx[-1], cfg, below, sub.opacities)
-    levels, n_moved = follow_labelled(levels, graph.index, labelled, ~labelled & ~floater, cfg.unlabelled_share)
+    levels, n_moved = follow_labelled(levels, graph.index, labelled, ~labelled & ~floater, cfg.unlabelled_share, cfg.unlabelled_max_ratio)
     log.debug("hierarchy: %d unlabelled Gaussians followed their labelled neighbours", n_moved)
     if cfg.floater_opacity > 0:
         levels = separate_floaters(levels, floater)

@@ -46,10 +46,12 @@ def _plurality(owner: np.ndarray, target: np.ndarray, n: int) -> tuple[np.ndarra
 
 def follow_labelled(
     levels: Sequence[Int[np.ndarray, "N"]], index: Int[np.ndarray, "N k"], labelled: Bool[np.ndarray, "N"],
-    movable: Bool[np.ndarray, "N"], share: float,
+    movable: Bool[np.ndarray, "N"], share: float, max_ratio: float = 0.0,
 ) -> tuple[list[np.ndarray], int]:
     """The levels (finest first) with every ``movable`` Gaussian moved where its labelled KNN
-    neighbours (``index``, −1 padded) lie, and the number moved; ``share <= 0`` moves nothing."""
+    neighbours (``index``, −1 padded) lie, and the number moved; ``share <= 0`` moves nothing.
+    With ``max_ratio`` > 0 a Gaussian moves only into a top-level cluster of at most that times
+    its own cluster's size."""
     given = list(levels)
     levels = [np.asarray(lv, np.int64) for lv in levels]
     n = levels[-1].size
@@ -63,6 +65,9 @@ def follow_labelled(
     top = levels[-1]
     best, cnt, tot = _plurality(src, top[dst], n)
     move = (best >= 0) & (best != top) & (cnt >= MIN_VOTES) & (cnt >= share * tot)
+    if max_ratio > 0:
+        size = np.bincount(top)
+        move &= size[np.maximum(best, 0)] <= max_ratio * size[top]
     if not move.any():
         return given, 0
     out = [lv.copy() for lv in levels]

@@ -40,6 +40,9 @@ def test_the_rim_follows_the_face_and_the_rest_stays():
 
 def test_share_and_votes_decide_and_zero_is_off():
     levels, index, labelled = rim_in_the_wall()
+    # the face (4) is half the wall's cluster (8): a size cap under 0.5 keeps the rim where it is
+    assert follow_labelled(levels, index, labelled, ~labelled, 1.0, 0.25)[1] == 0
+    assert follow_labelled(levels, index, labelled, ~labelled, 1.0, 0.5)[1] == 2
     out, n = follow_labelled(levels, index, labelled, ~labelled, 0.0)
     assert n == 0 and out[1] is levels[1]
     index = index.copy()
@@ -67,8 +70,9 @@ def test_follow_labelled_matches_the_loop_reference(seed):
     labelled = rng.random(n) < 0.6
     movable = ~labelled & (rng.random(n) < 0.8)
     share = float(rng.choice([0.0, 0.5, 0.6, 1.0]))
-    got, gn = follow_labelled(levels, index, labelled, movable, share)
-    ref, rn = follow_labelled_loop(levels, index, labelled, movable, share)
+    ratio = float(rng.choice([0.0, 0.25, 1.0]))
+    got, gn = follow_labelled(levels, index, labelled, movable, share, ratio)
+    ref, rn = follow_labelled_loop(levels, index, labelled, movable, share, ratio)
     assert gn == rn
     for a, b in zip(got, ref):
         np.testing.assert_array_equal(a, b)

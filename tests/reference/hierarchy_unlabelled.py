@@ -10,7 +10,7 @@ def _most(votes: dict) -> int:
     return min(votes, key=lambda c: (-votes[c], c))
 
 
-def follow_labelled_loop(levels, index, labelled, movable, share, min_votes=2):
+def follow_labelled_loop(levels, index, labelled, movable, share, max_ratio=0.0, min_votes=2):
     """Same contract as ``follow_labelled``."""
     levels = [[int(x) for x in lv] for lv in levels]
     n = len(levels[-1])
@@ -29,6 +29,8 @@ def follow_labelled_loop(levels, index, labelled, movable, share, min_votes=2):
             votes[levels[-1][j]] = votes.get(levels[-1][j], 0) + 1
         b = _most(votes)
         if b == levels[-1][i] or votes[b] < min_votes or votes[b] < share * len(voters):
+            continue
+        if max_ratio > 0 and levels[-1].count(b) > max_ratio * levels[-1].count(levels[-1][i]):
             continue
         moved += 1
         out[-1][i] = b
