@@ -30,7 +30,8 @@ from relags.query_search import (
     cosine,
     descend,
     joint_score,
-    largest_drop_cut,
+    cut_with_next_root,
+    next_root_score,
     lerf_relevancy,
     scaled_size,
 )
@@ -190,7 +191,9 @@ def tree_search(
     cands = _candidates(scores, hierarchy, cfg.top_roots, min_root, cfg.keep_roots, cfg.min_child_fraction, cfg.descend_margin,
                         pass_through=cfg.pass_through, split=(cfg.split_drop, cfg.split_share), features=features)
     scores_sorted = np.array([m.score for m in cands])
-    keep = largest_drop_cut(scores_sorted)
+    up = top_ancestor(hierarchy.parents)
+    nxt = next_root_score(scores[-1], hierarchy.sizes[-1], min_root, {up(m.level, m.cluster) for m in cands}) if cfg.drop_next_root else None
+    keep = cut_with_next_root(scores_sorted, nxt)
     if cfg.match_gap > 0 and keep > 1:  # ours: matches far below the best are another thing
         keep = int(np.count_nonzero(scores_sorted[:keep] >= scores_sorted[0] - cfg.match_gap))
     matches = tuple(cands[:keep])

@@ -156,3 +156,30 @@ def joint_score(log_relation: float, subject_gap: float, object_gap: float, marg
     subject the plain text ranks second, and between equally related pairs the text decides.
     """
     return float(log_relation + (subject_gap + object_gap) / margin)
+
+
+def next_root_score(top_scores: np.ndarray, top_sizes: np.ndarray, min_root: float, roots) -> float | None:
+    """The best top-level score among clusters of more than ``min_root`` Gaussians other than
+    ``roots`` (the candidates' top-level ancestors); None when there is none."""
+    s = np.asarray(top_scores, np.float64).copy()
+    s[np.asarray(top_sizes) <= min_root] = -np.inf
+    s[np.asarray(sorted(roots), np.int64)] = -np.inf
+    best = float(s.max()) if s.size else -np.inf
+    return best if np.isfinite(best) else None
+
+
+def cut_with_next_root(sorted_scores: np.ndarray, next_root: float | None) -> int:
+    """:func:`largest_drop_cut` over the candidates followed by ``next_root``, the best root left
+    out of them (ours, ``query.drop_next_root``, docs/evaluation.md): near-equal candidates that
+    fill the ``keep_roots`` cap, five pieces of one ceiling, are all kept when the next root scores
+    far below them, instead of cutting at the largest of their small gaps.
+
+    >>> cut_with_next_root(np.array([0.950, 0.948, 0.944, 0.943, 0.942]), 0.59)
+    5
+    >>> cut_with_next_root(np.array([0.950, 0.948, 0.944, 0.943, 0.942]), None)
+    2
+    """
+    n = len(sorted_scores)
+    if next_root is None or n < 2 or not next_root < sorted_scores[-1]:
+        return largest_drop_cut(sorted_scores)
+    return min(largest_drop_cut(np.append(sorted_scores, next_root)), n)

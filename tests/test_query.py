@@ -150,6 +150,25 @@ def test_two_equally_good_objects_are_both_returned_and_the_largest_drop_cuts_th
     assert n == 400
 
 
+def test_near_equal_pieces_that_fill_keep_roots_are_all_kept_when_the_next_root_is_far_below():
+    # a ceiling in five pure pieces scoring 0.950-0.942 (seed 6868), then a wall at 0.59: over the
+    # five candidates alone (keep_roots 5) the largest drop is 0.948 -> 0.944 and keeps two; with
+    # the drop to the best root left out (the wall) all five
+    l3 = np.repeat(np.arange(6), 100)
+    h = hierarchy_from_labels(np.stack([l3, l3, l3]))
+    mug, x = AX["mug"], AX["x"]
+    f3 = [mug * s + x * np.sqrt(1 - s * s) for s in (0.950, 0.948, 0.944, 0.943, 0.942, 0.59)]
+    feats = [np.stack([unit(v) for v in f3])] * 3
+    cfg = replace(QueryConfig(), size_reference=0, min_root_size=0, keep_roots=5)
+    assert sorted(m.cluster for m in tree_search(mug, feats, h, cfg).matches) == [0, 1, 2, 3, 4]
+    off = replace(cfg, drop_next_root=False)
+    assert sorted(m.cluster for m in tree_search(mug, feats, h, off).matches) == [0, 1]
+    # a next root close below the candidates changes nothing: the cut stays among them
+    f3[5] = mug * 0.941 + x * np.sqrt(1 - 0.941**2)
+    feats = [np.stack([unit(v) for v in f3])] * 3
+    assert sorted(m.cluster for m in tree_search(mug, feats, h, cfg).matches) == [0, 1]
+
+
 def test_matches_far_below_the_best_are_cut_even_before_the_largest_drop():
     # a table 0.995, a coffee table 0.79, a desk 0.69, then a wall far below: the paper's largest
     # drop (0.69 -> 0.1) keeps three; the match gap keeps the table alone
@@ -254,7 +273,8 @@ def test_tree_search_matches_the_recursive_reference_on_random_hierarchies(seed)
     feats = [f1.astype(np.float32), f2.astype(np.float32), f3.astype(np.float32)]
     text = rng.normal(size=d).astype(np.float32)
     cfg = QueryConfig(min_root_size=200, top_roots=6, keep_roots=4, min_child_fraction=0.05, size_reference=0)
-    cfg = replace(cfg, pass_through=bool(seed % 2), split_drop=(0.0, 0.05, 0.1)[seed % 3], match_gap=(0.0, 0.15, 0.05, 0.3)[seed % 4])
+    cfg = replace(cfg, pass_through=bool(seed % 2), split_drop=(0.0, 0.05, 0.1)[seed % 3], match_gap=(0.0, 0.15, 0.05, 0.3)[seed % 4],
+                  drop_next_root=seed % 5 != 0)
     if cfg.split_drop > 0:  # a child of every other cluster carries its parent's feature: mixtures to split
         for f_lo, f_hi, par in ((feats[0], feats[1], h.parents[0]), (feats[1], feats[2], h.parents[1])):
             for c in range(len(f_hi)):
@@ -268,7 +288,7 @@ def test_tree_search_matches_the_recursive_reference_on_random_hierarchies(seed)
     ref, gauss = tree_search_ref(
         text, feats, h.labels, h.parents, h.sizes,
         cfg.top_roots, cfg.min_root_size, cfg.keep_roots, cfg.min_child_fraction, cfg.descend_margin, cfg.pass_through,
-        cfg.split_drop, cfg.split_share, cfg.match_gap,
+        cfg.split_drop, cfg.split_share, cfg.match_gap, cfg.drop_next_root,
     )  # fmt: skip
     assert [(m.level, m.cluster) for m in r.matches] == [(lv, c) for lv, c, _ in ref]
     np.testing.assert_allclose([m.score for m in r.matches], [s for _, _, s in ref], rtol=1e-5, atol=1e-6)

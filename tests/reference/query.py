@@ -16,7 +16,7 @@ def cos(a, b):
 
 def tree_search_ref(
     text, features, labels, parents, sizes, top_roots=10, min_root_size=50, keep_roots=5, min_frac=0.01, margin=0.0,
-    pass_through=False, split_drop=0.0, split_share=0.1, match_gap=0.0,
+    pass_through=False, split_drop=0.0, split_share=0.1, match_gap=0.0, drop_next_root=True,
 ):
     L = len(features)
     score = [[cos(f, text) for f in feats] for feats in features]
@@ -55,12 +55,24 @@ def tree_search_ref(
         found += go(L - 1, r)
     found.sort(key=lambda x: (-score[x[0]][x[1]], x[0], x[1]))
     s = [score[lv][c] for lv, c in found]
+    ext = list(s)
+    if drop_next_root and len(s) >= 2:  # the drop to the best root left out counts too
+        def top_of(lv, c):
+            for up in range(lv, L - 1):
+                c = parents[up][c]
+            return c
+
+        taken = {top_of(lv, c) for lv, c in found}
+        rest = [score[L - 1][r] for r in range(len(features[L - 1])) if r not in taken and sizes[L - 1][r] > min_root_size]
+        if rest and max(rest) < s[-1]:
+            ext.append(max(rest))
     if len(s) <= 1:
         keep = len(s)
     else:
-        drops = [s[i] - s[i + 1] for i in range(len(s) - 1)]
+        drops = [ext[i] - ext[i + 1] for i in range(len(ext) - 1)]
         big = max(drops)
-        keep = len(s) if big <= 0 else drops.index(big) + 1
+        keep = len(ext) if big <= 0 else drops.index(big) + 1
+        keep = min(keep, len(s))
     if match_gap > 0 and keep > 1:
         keep = sum(1 for x in s[:keep] if x >= s[0] - match_gap)
     chosen = found[:keep]
