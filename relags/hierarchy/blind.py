@@ -24,6 +24,7 @@ from scipy.spatial import cKDTree
 from relags.config import HierarchyConfig
 from relags.errors import ConfigError
 from relags.hierarchy.knn import KnnGraph, knn_space
+from relags.hierarchy.votes import plurality
 
 
 def labelled_anywhere(n: int, idx_per_view) -> Bool[np.ndarray, "N"]:
@@ -66,13 +67,10 @@ def _votes(cur, blind_g, src_e, dst_e, points, k: int, m: int) -> tuple[np.ndarr
 def _best_votes(a, b, m: int, share: float) -> tuple[np.ndarray, np.ndarray]:
     """(voter, target) of every voter region whose most-voted target (ties: lowest id) has at
     least ``share`` of its votes."""
-    key, cnt = np.unique(a * m + b, return_counts=True)
-    ka, kb = key // m, key % m
-    total = np.bincount(ka, weights=cnt, minlength=m)
-    order = np.lexsort((kb, -cnt, ka))  # per blind region: most votes, then lowest id
-    first = order[np.r_[True, ka[order][1:] != ka[order][:-1]]]
-    go = cnt[first] >= share * total[ka[first]]
-    return ka[first][go], kb[first][go]
+    best, cnt, total = plurality(a, b, m)  # per blind region: most votes, then lowest id
+    ka = np.flatnonzero(best >= 0)
+    go = cnt[ka] >= share * total[ka]
+    return ka[go], best[ka[go]]
 
 
 def join_blind(
@@ -222,12 +220,7 @@ def _follow(joined, top, labelled, opaque) -> tuple[np.ndarray, int]:
     went = seen[joined] & opaque & ~top_seen[top]
     if not stuck.any() or not went.any():
         return joined, 0
-    key, cnt = np.unique(top[went] * mj + joined[went], return_counts=True)
-    kt, kj = key // mj, key % mj
-    order = np.lexsort((kj, -cnt, kt))
-    first = order[np.r_[True, kt[order][1:] != kt[order][:-1]]]
-    target = np.full(int(top.max()) + 1, -1, np.int64)
-    target[kt[first]] = kj[first]
+    target, _, _ = plurality(top[went], joined[went], int(top.max()) + 1)
     move = stuck & (target[top] >= 0)
     n = int(np.unique(joined[move]).size)
     _, out = np.unique(np.where(move, target[top], joined), return_inverse=True)

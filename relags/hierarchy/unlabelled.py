@@ -23,25 +23,10 @@ from typing import Sequence
 import numpy as np
 from jaxtyping import Bool, Int
 
+from relags.hierarchy.votes import plurality
+
 MIN_VOTES = 2
 """Fewest labelled neighbours in the target cluster for an unlabelled Gaussian to move."""
-
-
-def _plurality(owner: np.ndarray, target: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per owner 0..n−1: its most frequent target (ties to the lowest id; −1 where it has none),
-    that target's count and the owner's pair count."""
-    best = np.full(n, -1, np.int64)
-    cnt = np.zeros(n, np.int64)
-    tot = np.bincount(owner, minlength=n)
-    if owner.size == 0:
-        return best, cnt, tot
-    mt = int(target.max()) + 1
-    key, c = np.unique(owner * mt + target, return_counts=True)
-    ko, kt = key // mt, key % mt
-    order = np.lexsort((kt, -c, ko))
-    first = order[np.r_[True, ko[order][1:] != ko[order][:-1]]]
-    best[ko[first]], cnt[ko[first]] = kt[first], c[first]
-    return best, cnt, tot
 
 
 def follow_labelled(
@@ -63,7 +48,7 @@ def follow_labelled(
     ok = (dst >= 0) & np.asarray(movable, bool)[src] & np.asarray(labelled, bool)[np.maximum(dst, 0)]
     src, dst = src[ok], dst[ok]
     top = levels[-1]
-    best, cnt, tot = _plurality(src, top[dst], n)
+    best, cnt, tot = plurality(src, top[dst], n)
     move = (best >= 0) & (best != top) & (cnt >= MIN_VOTES) & (cnt >= share * tot)
     if max_ratio > 0:
         size = np.bincount(top)
@@ -75,6 +60,6 @@ def follow_labelled(
     chosen = best
     for li in range(len(levels) - 2, -1, -1):  # nest: the voters' cluster inside the one chosen above
         e = move[src] & (levels[li + 1][dst] == chosen[src])
-        chosen, _, _ = _plurality(src[e], levels[li][dst[e]], n)
+        chosen, _, _ = plurality(src[e], levels[li][dst[e]], n)
         out[li][move] = chosen[move]
     return [np.unique(lv, return_inverse=True)[1].astype(np.int64) for lv in out], int(move.sum())
