@@ -116,7 +116,8 @@ def hierarchy_rules() -> dict:
     h = RunConfig().hierarchy
     return {"trace": h.trace, "blind_share": h.blind_share, "blind_split_opacity": h.blind_split_opacity, "blind_nearest": h.blind_nearest,
             "blind_min_share": h.blind_min_share, "unlabelled_share": h.unlabelled_share,
-            "unlabelled_max_ratio": h.unlabelled_max_ratio,
+            "unlabelled_max_ratio": h.unlabelled_max_ratio, "detached_share": h.detached_share,
+            "detached_max_ratio": h.detached_max_ratio,
             "mask_split": h.mask_split, "merge_veto": h.merge_veto, "floater_opacity": h.floater_opacity,
             "bridge_gap": h.bridge_gap}
 

@@ -22,6 +22,7 @@ from relags.hierarchy.reweight import EdgeVotes, reweight_distances
 from relags.hierarchy.mask_split import split_by_masks
 from relags.hierarchy.floaters import floater_mask, separate_floaters
 from relags.hierarchy.unlabelled import follow_labelled
+from relags.hierarchy.detached import join_detached
 from relags.hierarchy.superpoints import cut_pursuit_features, edge_weights, join_isolated, superpoints
 from relags.hierarchy.views import ViewLabels, trace_views
 from relags.scene import Camera, GaussianScene, ViewLanguage
@@ -168,7 +169,8 @@ def build_hierarchy(
 
 def _levels(sub: GaussianScene, sp, rgb, graph: KnnGraph, cache, cfg: HierarchyConfig) -> tuple[list, int]:
     """§3d's levels over the superpoints ``sp``, top-level clusters the masks hold together across a
-    gap joined (``hierarchy.bridge_gap``), the blind top-level clusters joined, unlabelled Gaussians
+    gap joined (``hierarchy.bridge_gap``), the blind top-level clusters joined, pieces the KNN graph
+    holds apart from their cluster moved (``hierarchy.detached_share``), unlabelled Gaussians
     moved to their labelled neighbours' clusters (``hierarchy.unlabelled_share``), the floaters apart
     (``hierarchy.floater_opacity``); and the number of blind clusters joined."""
     gauss_nbr = knn_points(sub.means, cfg.adj_knn).index
@@ -179,6 +181,8 @@ def _levels(sub: GaussianScene, sp, rgb, graph: KnnGraph, cache, cfg: HierarchyC
         levels[-1], _ = bridge_top(levels[-1], sub.means, gauss_nbr, ~floater, cache, cfg.thres_connect[-1], cfg.bridge_gap, cfg.bridge_views)
     below = levels[-2] if len(levels) > 1 else None
     levels[-1], n_joined = join_blind_top(levels[-1], sub.means, rgb, graph, cache.idx[-1], cfg, below, sub.opacities)
+    levels, n_pieces = join_detached(levels, graph.index, ~floater, cfg.detached_share, cfg.detached_max_ratio)
+    log.debug("hierarchy: %d detached pieces joined the cluster they lie against", n_pieces)
     levels, n_moved = follow_labelled(levels, graph.index, labelled, ~labelled & ~floater, cfg.unlabelled_share, cfg.unlabelled_max_ratio)
     log.debug("hierarchy: %d unlabelled Gaussians followed their labelled neighbours", n_moved)
     if cfg.floater_opacity > 0:

@@ -25,13 +25,15 @@ def test_the_card_names_the_hierarchy_rules_of_its_processed_training_scenes():
     h = RunConfig().hierarchy
     assert rules == {"trace": h.trace, "blind_share": h.blind_share, "blind_split_opacity": h.blind_split_opacity,
                      "blind_nearest": h.blind_nearest, "blind_min_share": h.blind_min_share, "unlabelled_share": h.unlabelled_share,
-                     "unlabelled_max_ratio": h.unlabelled_max_ratio, "mask_split": h.mask_split, "merge_veto": h.merge_veto,
+                     "unlabelled_max_ratio": h.unlabelled_max_ratio, "detached_share": h.detached_share,
+                     "detached_max_ratio": h.detached_max_ratio, "mask_split": h.mask_split, "merge_veto": h.merge_veto,
                      "floater_opacity": h.floater_opacity, "bridge_gap": h.bridge_gap}
     meta["training"]["data"]["hierarchy"] = rules
     line = (f"- Hierarchy of those scenes: `hierarchy.trace={rules['trace']}`, `hierarchy.blind_share={rules['blind_share']}`, "
             f"`hierarchy.blind_split_opacity={rules['blind_split_opacity']}`, `hierarchy.blind_nearest={rules['blind_nearest']}`, "
             f"`hierarchy.blind_min_share={rules['blind_min_share']}`, `hierarchy.unlabelled_share={rules['unlabelled_share']}`, "
-            f"`hierarchy.unlabelled_max_ratio={rules['unlabelled_max_ratio']}`, "
+            f"`hierarchy.unlabelled_max_ratio={rules['unlabelled_max_ratio']}`, `hierarchy.detached_share={rules['detached_share']}`, "
+            f"`hierarchy.detached_max_ratio={rules['detached_max_ratio']}`, "
             f"`hierarchy.mask_split={rules['mask_split']}`, `hierarchy.merge_veto={rules['merge_veto']}`, "
             f"`hierarchy.floater_opacity={rules['floater_opacity']}`, `hierarchy.bridge_gap={rules['bridge_gap']}`")
     assert line in render_model_card(meta)
