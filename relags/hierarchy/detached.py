@@ -38,6 +38,7 @@ from jaxtyping import Bool, Int
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from relags.hierarchy.knn import index_edges
 from relags.hierarchy.votes import plurality
 
 MIN_VOTES = 2
@@ -47,11 +48,12 @@ MIN_VOTES = 2
 def cluster_pieces(top: Int[np.ndarray, "N"], index: Int[np.ndarray, "N k"], movable: Bool[np.ndarray, "N"]) -> tuple[np.ndarray, int]:
     """(N,) piece id per Gaussian (−1 where not movable), numbered by their lowest Gaussian index,
     and the piece count: components of the KNN edges inside one top-level cluster, both ends movable."""
-    n, k = index.shape
-    src = np.repeat(np.arange(n, dtype=np.int64), k)
-    dst = np.asarray(index, np.int64).reshape(-1)
-    ok = dst >= 0
-    src, dst = src[ok], dst[ok]
+    return _pieces(top, *index_edges(index), np.asarray(movable, bool))
+
+
+def _pieces(top, src, dst, movable) -> tuple[np.ndarray, int]:
+    """:func:`cluster_pieces` over the KNN edges (``src``, ``dst``)."""
+    n = top.size
     ok = movable[src] & movable[dst] & (top[src] == top[dst])
     g = coo_matrix((np.ones(int(ok.sum()), np.int8), (src[ok], dst[ok])), shape=(n, n))
     _, comp = connected_components(g, directed=True, connection="weak")
@@ -80,7 +82,8 @@ def join_detached(
     top = levels[-1]
     m = int(top.max()) + 1
     size = np.bincount(top, minlength=m)
-    piece, n_piece = cluster_pieces(top, np.asarray(index), movable)
+    src, dst = index_edges(index)
+    piece, n_piece = _pieces(top, src, dst, movable)
     if n_piece == 0:
         return given, 0
     psize = np.bincount(piece[movable], minlength=n_piece)
@@ -90,12 +93,7 @@ def join_detached(
     order = np.lexsort((np.arange(n_piece), -psize, ptop))
     stays = np.zeros(n_piece, bool)
     stays[order[np.r_[True, ptop[order][1:] != ptop[order][:-1]]]] = True
-    k = index.shape[1]
-    src = np.repeat(np.arange(n, dtype=np.int64), k)
-    dst = np.asarray(index, np.int64).reshape(-1)
-    ok = (dst >= 0) & movable[src]
-    src, dst = src[ok], dst[ok]
-    ok = movable[dst] & (top[src] != top[dst]) & ~stays[piece[src]]
+    ok = movable[src] & movable[dst] & (top[src] != top[dst]) & ~stays[piece[src]]
     best, cnt, tot = plurality(piece[src[ok]], top[dst[ok]], n_piece)
     move = ~stays & (best >= 0) & (cnt >= MIN_VOTES) & (cnt >= share * tot) & (tot >= psize)
     if max_ratio > 0:

@@ -148,7 +148,12 @@ def knn_graph_6d(
     return knn_points(knn_space(means, rgb, color_weight), k, radius)
 
 
+def index_edges(index: Int[np.ndarray, "N k"]) -> tuple[np.ndarray, np.ndarray]:
+    """(E,) int64 sources and targets of the valid entries (>= 0) of a −1-padded (N, k) neighbour index, row-major order."""
+    i, c = np.nonzero(np.asarray(index) >= 0)
+    return i.astype(np.int64), np.asarray(index)[i, c].astype(np.int64)
+
+
 def edge_list(graph: KnnGraph) -> Int[np.ndarray, "2 E"]:
     """(2, E) int64 directed edges (i, j) of the valid entries, row-major order."""
-    i, c = np.nonzero(graph.valid)
-    return np.stack([i.astype(np.int64), graph.index[i, c].astype(np.int64)])
+    return np.stack(index_edges(graph.index))

@@ -23,6 +23,7 @@ from typing import Sequence
 import numpy as np
 from jaxtyping import Bool, Int
 
+from relags.hierarchy.knn import index_edges
 from relags.hierarchy.votes import plurality
 
 MIN_VOTES = 2
@@ -42,10 +43,8 @@ def follow_labelled(
     n = levels[-1].size
     if share <= 0 or n == 0:
         return given, 0
-    k = index.shape[1]
-    src = np.repeat(np.arange(n), k)
-    dst = np.asarray(index, np.int64).reshape(-1)
-    ok = (dst >= 0) & np.asarray(movable, bool)[src] & np.asarray(labelled, bool)[np.maximum(dst, 0)]
+    src, dst = index_edges(index)
+    ok = np.asarray(movable, bool)[src] & np.asarray(labelled, bool)[dst]
     src, dst = src[ok], dst[ok]
     top = levels[-1]
     best, cnt, tot = plurality(src, top[dst], n)

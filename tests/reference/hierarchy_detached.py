@@ -3,9 +3,9 @@ breadth-first search for the pieces, dicts of votes."""
 
 from __future__ import annotations
 
-from collections import deque
-
 import numpy as np
+
+from reference.components import bfs_components
 
 
 def _pieces(top, index, movable):
@@ -18,21 +18,7 @@ def _pieces(top, index, movable):
             if j >= 0 and movable[i] and movable[j] and top[i] == top[j] and i != j:
                 nbrs[i].add(j)
                 nbrs[j].add(i)
-    seen, pieces = set(), []
-    for i in range(n):
-        if not movable[i] or i in seen:
-            continue
-        q, piece = deque([i]), []
-        seen.add(i)
-        while q:
-            a = q.popleft()
-            piece.append(a)
-            for b in nbrs[a]:
-                if b not in seen:
-                    seen.add(b)
-                    q.append(b)
-        pieces.append(sorted(piece))
-    return pieces
+    return bfs_components([i for i in range(n) if movable[i]], nbrs)
 
 
 def join_detached_loop(levels, index, movable, share, max_ratio=0.0, min_votes=2):

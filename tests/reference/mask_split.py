@@ -4,7 +4,9 @@ compare partitions, not ids."""
 
 from __future__ import annotations
 
-from collections import Counter, deque
+from collections import Counter
+
+from reference.components import bfs_components
 
 
 def _find(parent, a):
@@ -77,21 +79,7 @@ def _components(pieces, index):
             if j >= 0 and piece_of.get(int(j)) == piece_of[i]:
                 adj[i].add(int(j))
                 adj[int(j)].add(i)
-    out, seen = [], set()
-    for i in sorted(piece_of):
-        if i in seen:
-            continue
-        comp, q = [], deque([i])
-        seen.add(i)
-        while q:
-            a = q.popleft()
-            comp.append(a)
-            for b in adj[a]:
-                if b not in seen:
-                    seen.add(b)
-                    q.append(b)
-        out.append(sorted(comp))
-    return out
+    return bfs_components(sorted(piece_of), adj)
 
 
 def split_by_masks_loop(superpoints, labels, index, min_members=5):
