@@ -83,6 +83,9 @@ class ViewRecord:
         return g / np.linalg.norm(g, axis=1, keepdims=True) * self.scale[:, None]
 
 
+_VIEW_WEIGHTS = ("visible", "labelled", "labelled_share")
+
+
 def view_record(
     idx: Int[np.ndarray, "n"], lab: Int[np.ndarray, "n"], clusters: Int[np.ndarray, "N"], members, visible_count,
     F: Float[np.ndarray, "K D"], ratio_min: float = 0.3, weight: str = "visible",
@@ -95,11 +98,13 @@ def view_record(
         visible_count: (M,) visible members per cluster in this view.
         F: (K, D) the level's mask features.
         ratio_min: ratios below this are dropped.
-        weight: the share of members that scales the view's feature: 'visible' (the paper's) or
-            'labelled' (the members this view labels at this level).
+        weight: the share of members that scales the view's feature: 'visible' (the paper's),
+            'labelled' (the members this view labels at this level) or 'labelled_share' (that, times
+            the cluster's share of the masks it takes its feature from: Σ_k R_ck·n_ck/n_k over the
+            ratios kept, normalised, n_k the Gaussians the view labels k; ours).
     """
-    if weight not in ("visible", "labelled"):
-        raise InputError(None, f"lift.view_weight must be 'visible' or 'labelled', got {weight!r}")
+    if weight not in _VIEW_WEIGHTS:
+        raise InputError(None, f"lift.view_weight must be one of {', '.join(_VIEW_WEIGHTS)}, got {weight!r}")
     if idx.size == 0 or F.shape[0] == 0:
         return None
     k = F.shape[0]
@@ -109,7 +114,8 @@ def view_record(
     labelled = np.bincount(rc, weights=cnt, minlength=members.size)
     ratio = cnt / labelled[rc]
     ok = (ratio >= ratio_min) & (visible_count[rc] > 0)
-    rc, rm, ratio = rc[ok], rm[ok], ratio[ok]
+    share = cnt / np.bincount(lab.astype(np.int64), minlength=k)[rm]  # of the Gaussians labelled k, those in the cluster
+    rc, rm, ratio, share = rc[ok], rm[ok], ratio[ok], share[ok]
     if rc.size == 0:
         return None
     ucl, row = np.unique(rc, return_inverse=True)
@@ -122,7 +128,10 @@ def view_record(
         R, ucl = R[good], ucl[good]
         if ucl.size == 0:
             return None
-    if weight == "labelled":
+    if weight == "labelled_share":
+        purity = np.bincount(row, weights=ratio * share, minlength=ucl.size) / np.bincount(row, weights=ratio, minlength=ucl.size)
+        scale = labelled[ucl] / members[ucl] * purity[good]
+    elif weight == "labelled":
         scale = labelled[ucl] / members[ucl]
     else:
         scale = visible_count[ucl] / members[ucl]

@@ -19,7 +19,8 @@ from relags.hierarchy import Hierarchy, build_hierarchy  # noqa: E402
 from relags.lift import ViewRecord, aggregate_features, rofa, view_record  # noqa: E402
 
 
-@pytest.mark.parametrize("seed,weight", [(0, "visible"), (1, "visible"), (2, "labelled"), (3, "labelled")])
+@pytest.mark.parametrize("seed,weight", [(0, "visible"), (1, "visible"), (2, "labelled"), (3, "labelled"),
+                                         (4, "labelled_share"), (5, "labelled_share")])
 def test_view_features_match_the_per_cluster_loop(seed, weight):
     rng = np.random.default_rng(seed)
     n, m, k, d = 300, 12, 7, 5
@@ -65,6 +66,32 @@ def test_views_that_label_a_few_rim_gaussians_with_the_wall_weigh_little_under_l
         cos[weight] = float(f[0] @ F[0])
     assert cos["visible"] < 0.75  # the paper's weights: each view counts as much (cos 0.71)
     assert cos["labelled"] > 0.99
+
+
+def test_a_view_whose_mask_merged_the_object_into_the_wall_weighs_little_under_labelled_share():
+    # A 60-Gaussian clock on a wall of 600. Two views merged its mask into the wall's (SAM
+    # under-segmentation): every labelled clock Gaussian carries the wall's mask, as 580 wall
+    # Gaussians do. One view gives the clock its own mask. Under 'labelled' the merged views
+    # outvote it (ROFA keeps the majority); under 'labelled_share' they count 60/640 as much.
+    F = np.eye(2, dtype=np.float32)  # mask 0: the wall's feature, mask 1: the clock's
+    clusters = np.r_[np.zeros(600, np.int64), np.ones(60, np.int64)]
+    members, vis = np.array([600.0, 60.0]), np.array([600.0, 60.0])
+    merged = (np.r_[np.arange(580), np.arange(600, 660)], np.zeros(640, np.int64))
+    own = (np.r_[np.arange(580), np.arange(600, 650)], np.r_[np.zeros(580, np.int64), np.ones(50, np.int64)])
+    cos = {}
+    for weight in ("labelled", "labelled_share"):
+        recs = [view_record(i, lab, clusters, members, vis, F, weight=weight) for i, lab in (merged, merged, own)]
+        f, _, _ = rofa(recs, 2, 2, center="median")
+        cos[weight] = float(f[1] @ F[1])
+        assert f[0] @ F[0] > 0.99  # the wall's feature is the wall's either way
+    assert cos["labelled"] < 0.5
+    assert cos["labelled_share"] > 0.9
+    # purity 1 where the cluster holds its masks whole: the weight is 'labelled''s
+    a = view_record(*own, clusters, members, vis, F, weight="labelled")
+    b = view_record(*own, clusters, members, vis, F, weight="labelled_share")
+    np.testing.assert_allclose(b.scale[1], a.scale[1])
+    with pytest.raises(InputError, match="labelled_share"):
+        view_record(*own, clusters, members, vis, F, weight="share")
 
 
 def _random_records(rng, m, d, n_views, p_seen=0.7):

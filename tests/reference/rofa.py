@@ -10,7 +10,9 @@ import numpy as np
 
 def view_features_loop(clusters, labels, visible, F, ratio_min=0.3, weight="visible"):
     """{cluster: f_m} for one view, from dense (N,) labels (−1 none) and (N,) visibility; the unit
-    feature times the visible (the paper's) or the labelled (``weight='labelled'``) share of members."""
+    feature times the visible (the paper's) or the labelled (``weight='labelled'``) share of members;
+    ``weight='labelled_share'`` also multiplies by Σ ratio_k · (members labelled k / Gaussians labelled k)
+    over the kept ratios, divided by Σ ratio_k."""
     out = {}
     m = int(clusters.max()) + 1
     for c in range(m):
@@ -19,15 +21,21 @@ def view_features_loop(clusters, labels, visible, F, ratio_min=0.3, weight="visi
         if not labelled:
             continue
         g = np.zeros(F.shape[1])
+        num = den = 0.0
         for k in range(F.shape[0]):
             ratio = sum(1 for i in labelled if labels[i] == k) / len(labelled)
             if ratio >= ratio_min:
                 g += ratio * F[k].astype(np.float64)
+                in_mask = sum(1 for i in range(len(labels)) if labels[i] == k)
+                num += ratio * sum(1 for i in labelled if labels[i] == k) / in_mask
+                den += ratio
         nv = sum(1 for i in members if visible[i])
         ng = math.sqrt(float(g @ g))
         if ng == 0 or nv == 0:
             continue
-        share = (len(labelled) if weight == "labelled" else nv) / len(members)
+        share = (len(labelled) if weight in ("labelled", "labelled_share") else nv) / len(members)
+        if weight == "labelled_share":
+            share *= num / den
         out[c] = g / ng * share
     return out
 
