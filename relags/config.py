@@ -96,7 +96,7 @@ class LiftConfig:
     rofa_center: str = F("median", "ROFA's centre and spread of the view scores: 'median' (ours, docs/hierarchy.md: median and 1.4826·MAD, robust when a cluster has few views) or 'mean' (the paper's: mean and std, which rejects nothing from a cluster of 10 views or fewer at tau_lang 3).")
     visible_weight: float = F(1e-4, "A Gaussian is visible in a view when its max weight there is > this.")
     ratio_min: float = F(0.3, "Cluster × mask ratios below this are set to 0.")
-    view_weight: str = F("labelled", "A view feature's weight: 'labelled' (ours, docs/hierarchy.md: the cluster's members that the view labels / members), 'labelled_share' (ours, docs/hierarchy.md: that, times the cluster's share of the masks it takes its feature from, so a view whose mask merged a clock into the wall weighs as little as the clock's share of that mask) or 'visible' (the paper's: visible members / members).")
+    view_weight: str = F("labelled_share", "A view feature's weight: 'labelled_share' (ours, the default, docs/hierarchy.md: the cluster's members that the view labels / members, times the cluster's share of the masks it takes its feature from, so a view whose mask merged a clock into the wall weighs as little as the clock's share of that mask), 'labelled' (ours, docs/hierarchy.md: the labelled share alone) or 'visible' (the paper's: visible members / members).")
 
 
 @dataclass(frozen=True)

@@ -3,8 +3,9 @@
 Per level l and view m the cluster × mask ratio R (fraction of a cluster's labelled members that
 carry a mask; background dropped; entries < ratio_min set to 0) is kept sparse, together with the
 view's feature rows it touches; a view feature is f_m = normalise(R·F) × (labelled members /
-members) (``lift.view_weight='labelled'``, ours; the paper's 'visible' uses visible members /
-members). ROFA scores each of a cluster's view features by its mean cosine to the others and keeps
+members) × (the cluster's share of the masks it takes its feature from) (``lift.view_weight=
+'labelled_share'``, ours; 'labelled' drops the last factor; the paper's 'visible' uses visible
+members / members alone). ROFA scores each of a cluster's view features by its mean cosine to the others and keeps
 those with s_i > μ − τ·σ (σ unbiased; σ = 0 keeps all; one view is kept as is); the feature is the
 normalised mean of the kept ones. ``lift.rofa_center='median'`` (ours, the default) uses the median
 and 1.4826·MAD of the s_i instead of μ and σ (the paper's statistics are pulled by the outliers they

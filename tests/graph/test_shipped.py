@@ -35,7 +35,9 @@ regenerated them after ROFA's median and MAD (``lift.rofa_center``): 0.839 (0.85
 Session 15 regenerated them after the coarser levels' veto in region growing (``hierarchy.merge_veto``): 0.839;
 then after boxes fitted to the opaque members (``graph.box_opacity``; the model was trained on boxes of every
 member): 0.861. Session 16 regenerated them after floaters leave the clusters they float near
-(``hierarchy.floater_opacity``; their featureless companions are nodes of the graphs): 0.858."""
+(``hierarchy.floater_opacity``; their featureless companions are nodes of the graphs): 0.858.
+Session 22 regenerated them after a view's weight in lifting took the cluster's share of its masks
+(``lift.view_weight=labelled_share``): 0.900 (0.912 on the graphs before)."""
 
 
 def test_the_shipped_model_and_its_card_are_in_the_package():
