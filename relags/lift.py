@@ -115,8 +115,7 @@ def view_record(
     labelled = np.bincount(rc, weights=cnt, minlength=members.size)
     ratio = cnt / labelled[rc]
     ok = (ratio >= ratio_min) & (visible_count[rc] > 0)
-    share = cnt / np.bincount(lab.astype(np.int64), minlength=k)[rm]  # of the Gaussians labelled k, those in the cluster
-    rc, rm, ratio, share = rc[ok], rm[ok], ratio[ok], share[ok]
+    rc, rm, ratio, cnt = rc[ok], rm[ok], ratio[ok], cnt[ok]
     if rc.size == 0:
         return None
     ucl, row = np.unique(rc, return_inverse=True)
@@ -130,7 +129,8 @@ def view_record(
         if ucl.size == 0:
             return None
     if weight == "labelled_share":
-        purity = np.bincount(row, weights=ratio * share, minlength=ucl.size) / np.bincount(row, weights=ratio, minlength=ucl.size)
+        share = cnt / np.bincount(lab.astype(np.int64), minlength=k)[rm]  # of the Gaussians labelled k, those in the cluster
+        purity = np.bincount(row, weights=ratio * share) / np.bincount(row, weights=ratio)  # per cluster before `good`
         scale = labelled[ucl] / members[ucl] * purity[good]
     elif weight == "labelled":
         scale = labelled[ucl] / members[ucl]
