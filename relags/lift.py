@@ -1,20 +1,21 @@
 """Language lifting: per-level cluster features with ROFA or the plain mean (ALGORITHMS.md §4).
 
 Per level l and view m the cluster × mask ratio R (fraction of a cluster's labelled members that
-carry a mask; background dropped; entries < ratio_min set to 0) is kept sparse, together with the
-view's feature rows it touches; a view feature is f_m = normalise(R·F) × (labelled members /
-members) × (the cluster's share of the masks it takes its feature from) (``lift.view_weight=
-'labelled_share'``, ours; 'labelled' drops the last factor; the paper's 'visible' uses visible
-members / members alone). ROFA scores each of a cluster's view features by its mean cosine to the others and keeps
-those with s_i > μ − τ·σ (σ unbiased; σ = 0 keeps all; one view is kept as is); the feature is the
-normalised mean of the kept ones. ``lift.rofa_center='median'`` (ours, the default) uses the median
-and 1.4826·MAD of the s_i instead of μ and σ (the paper's statistics are pulled by the outliers they
-look for and reject nothing from a cluster seen by 10 views or fewer), and weights the other views
-in s_i by their share, as in the feature (a view labelling 1 rim Gaussian does not vote as much as
-one labelling the object). The 'mean' baseline (THGS) is normalise(Σ f_m).
+carry a mask; background dropped; entries < ratio_min set to 0) is kept sparse, with the view's
+feature rows it touches. A view feature is f_m = normalise(R·F) × (labelled members / members) ×
+(the cluster's share of the masks it takes its feature from) (``lift.view_weight='labelled_share'``,
+ours; 'labelled' drops the last factor; the paper's 'visible' is visible members / members alone).
+ROFA scores each of a cluster's view features by its mean cosine to the others and keeps those
+with s_i > μ − τ·σ (σ unbiased; σ = 0 keeps all; one view is kept as is); the feature is the
+normalised mean of the kept ones. ``lift.rofa_center='median'`` (ours, the default) uses the
+median and 1.4826·MAD instead (the paper's statistics are pulled by the outliers they look for and
+reject nothing from a cluster of 10 views or fewer) and weights the other views in s_i by their
+share. ``lift.rofa_scope='mask'`` (ours) also leaves a mask that ROFA rejected in the cluster
+owning it out of every other cluster it labels in that view. The 'mean' baseline (THGS) is
+normalise(Σ f_m).
 
 Memory is O(Σ_m nnz(R_m) + Σ_m K_m·D + M·D): no (cluster, view, D) array and no masks × Gaussians
-matrix is built; view features are recomputed from the sparse R_m in each of ROFA's three passes.
+matrix is built; view features are recomputed from the sparse R_m in each of ROFA's passes.
 """
 
 from __future__ import annotations
@@ -71,17 +72,24 @@ class ViewRecord:
         R: (n, K') CSR ratios over the K' masks used.
         F: (K', D) float32 feature rows of those masks.
         scale: (n,) float64 share of members that scales the view (visible or labelled ones, ``lift.view_weight``).
+        owner: (K',) int64 per mask used, the row of the cluster holding most of the Gaussians the
+            view labels with it (−1 when that cluster gets no feature from this view), for mask-scope
+            ROFA (``lift.rofa_scope='mask'``); None when not computed.
     """
 
     clusters: np.ndarray
     R: sp.csr_matrix
     F: np.ndarray
     scale: np.ndarray
+    owner: np.ndarray | None = None
 
-    def features(self) -> np.ndarray:
-        """(n, D) float64 view features f_m = normalise(R·F) × scale."""
-        g = np.asarray(self.R @ self.F.astype(np.float64))
-        return g / np.linalg.norm(g, axis=1, keepdims=True) * self.scale[:, None]
+    def features(self, drop: np.ndarray | None = None) -> np.ndarray:
+        """(n, D) float64 view features f_m = normalise(R·F) × scale; ``drop`` (K',) bool masks left
+        out of R (rows with nothing left are 0)."""
+        R = self.R if drop is None else self.R @ sp.diags((~drop).astype(np.float64))
+        g = np.asarray(R @ self.F.astype(np.float64))
+        nrm = np.linalg.norm(g, axis=1, keepdims=True)
+        return np.divide(g, nrm, out=np.zeros_like(g), where=nrm > 0) * self.scale[:, None]
 
 
 _VIEW_WEIGHTS = ("visible", "labelled", "labelled_share")
@@ -89,7 +97,7 @@ _VIEW_WEIGHTS = ("visible", "labelled", "labelled_share")
 
 def view_record(
     idx: Int[np.ndarray, "n"], lab: Int[np.ndarray, "n"], clusters: Int[np.ndarray, "N"], members, visible_count,
-    F: Float[np.ndarray, "K D"], ratio_min: float = 0.3, weight: str = "visible",
+    F: Float[np.ndarray, "K D"], ratio_min: float = 0.3, weight: str = "visible", owners: bool = False,
 ) -> ViewRecord | None:
     """One view's :class:`ViewRecord` at one level, or None when it gives no cluster a feature.
 
@@ -103,6 +111,7 @@ def view_record(
             'labelled' (the members this view labels at this level) or 'labelled_share' (that, times
             the cluster's share of the masks it takes its feature from: Σ_k R_ck·n_ck/n_k over the
             ratios kept, normalised, n_k the Gaussians the view labels k; ours).
+        owners: also record each mask's owner (:attr:`ViewRecord.owner`), for mask-scope ROFA.
     """
     if weight not in _VIEW_WEIGHTS:
         raise InputError(None, f"lift.view_weight must be one of {', '.join(_VIEW_WEIGHTS)}, got {weight!r}")
@@ -112,6 +121,7 @@ def view_record(
     c = clusters[idx].astype(np.int64)
     key, cnt = np.unique(c * k + lab.astype(np.int64), return_counts=True)
     rc, rm = key // k, key % k
+    owner_of = _mask_owners(rc, rm, cnt, k) if owners else None
     labelled = np.bincount(rc, weights=cnt, minlength=members.size)
     ratio = cnt / labelled[rc]
     ok = (ratio >= ratio_min) & (visible_count[rc] > 0)
@@ -136,10 +146,28 @@ def view_record(
         scale = labelled[ucl] / members[ucl]
     else:
         scale = visible_count[ucl] / members[ucl]
-    return ViewRecord(ucl, R.tocsr(), Fu, scale.astype(np.float64))
+    owner = None
+    if owner_of is not None:  # the owner's row among the clusters that keep a feature, else −1
+        oc = owner_of[ucm]
+        pos = np.minimum(np.searchsorted(ucl, oc), ucl.size - 1)
+        owner = np.where(ucl[pos] == oc, pos, -1).astype(np.int64)
+    return ViewRecord(ucl, R.tocsr(), Fu, scale.astype(np.float64), owner)
 
 
-def rofa(records: Sequence[ViewRecord], m: int, d: int, tau: float = 3.0, method: str = "rofa", center: str = "mean"):
+def _mask_owners(rc: np.ndarray, rm: np.ndarray, cnt: np.ndarray, k: int) -> np.ndarray:
+    """(K,) int64 per mask the cluster holding most of its labelled Gaussians (ties: the lowest id; −1 unused)."""
+    order = np.lexsort((rc, -cnt, rm))  # per mask, the largest count first
+    first = np.ones(order.size, bool)
+    first[1:] = rm[order][1:] != rm[order][:-1]
+    out = np.full(k, -1, np.int64)
+    out[rm[order][first]] = rc[order][first]
+    return out
+
+
+def rofa(
+    records: Sequence[ViewRecord], m: int, d: int, tau: float = 3.0, method: str = "rofa", center: str = "mean",
+    scope: str = "view",
+):
     """Aggregate per-view features of M clusters (§4).
 
     Args:
@@ -151,52 +179,103 @@ def rofa(records: Sequence[ViewRecord], m: int, d: int, tau: float = 3.0, method
             keep s_i > μ − τ·σ) or 'median' (ours: s_i the cosine to the others weighted by their
             share, as they count in the feature; keep s_i > median − τ·1.4826·MAD, which still
             rejects outliers when they are up to half the views; see :func:`_score_spread`).
+        scope: 'view' (the paper's: a verdict per cluster and view) or 'mask' (ours: a view's mask
+            rejected in the cluster that owns it is left out of every cluster it labels in that view;
+            :func:`_rejected_masks`; the records need their owners).
 
     Returns:
         (M, D) float32 unit features (zero rows where unseen), (M,) int32 views, (M,) int32 kept.
     """
-    n_views = np.zeros(m, np.int64)
-    total = np.zeros((m, d), np.float64)  # Σ f_j (the mean; median ROFA) or Σ unit(f_j) (the paper's ROFA)
-    wsum = np.zeros(m, np.float64)  # Σ ‖f_j‖, for median ROFA's weighted scores
-    for r in records:
-        n_views[r.clusters] += 1
-        f = r.features()
-        if method == "mean" or center == "median":
-            total[r.clusters] += f
-            wsum[r.clusters] += np.linalg.norm(f, axis=1)
-        else:
-            total[r.clusters] += f / np.linalg.norm(f, axis=1, keepdims=True)
+    n_views, total, wsum = _view_sums(records, m, d, method == "mean" or center == "median")
     if method == "mean":
         return _unit(total), n_views.astype(np.int32), n_views.astype(np.int32)
     if method != "rofa":
         raise InputError(None, f"lift.method must be 'rofa' or 'mean', got {method!r}")
+    if scope not in ("view", "mask"):
+        raise InputError(None, f"lift.rofa_scope must be 'view' or 'mask', got {scope!r}")
     # s_i = mean cosine to the others = (u_i·Σu − 1) / (n − 1).
+    stats = (total, wsum, n_views, center)
     scores = []
     for r in records:
         f = r.features()
         w = np.linalg.norm(f, axis=1)
-        u = f / w[:, None]
-        nv = n_views[r.clusters]
-        if center == "median":  # the others weighted as they count in the feature: Σ_j≠i w_j cos / Σ_j≠i w_j
-            rest = wsum[r.clusters] - w
-            s = (np.einsum("nd,nd->n", u, total[r.clusters]) - w) / np.where(rest > 0, rest, 1.0)
-        else:
-            s = (np.einsum("nd,nd->n", u, total[r.clusters]) - 1.0) / np.maximum(nv - 1, 1)
-        scores.append(s)
+        scores.append(_scores(f / w[:, None], None, w, r.clusters, *stats))
     cat_c = np.concatenate([r.clusters for r in records]) if records else np.zeros(0, np.int64)
     cat_s = np.concatenate(scores) if scores else np.zeros(0)
     mu, sigma = _score_spread(cat_c, cat_s, n_views, center)
+    # a score passes above the floor; MAD 0 (median): over half the views agree exactly, the others are outliers
+    floor = mu - tau * sigma - (_SIGMA_ZERO if center == "median" else 0.0)
+    judged = n_views >= _MEDIAN_MIN_VIEWS if center == "median" else sigma > _SIGMA_ZERO
     kept_sum = np.zeros((m, d), np.float64)
     n_kept = np.zeros(m, np.int64)
     for r, s in zip(records, scores):
         c = r.clusters
-        if center == "median":  # MAD 0: over half the views agree exactly, and the others are outliers
-            keep = (n_views[c] < _MEDIAN_MIN_VIEWS) | (s > mu[c] - tau * sigma[c] - _SIGMA_ZERO)
-        else:
-            keep = (sigma[c] <= _SIGMA_ZERO) | (s > mu[c] - tau * sigma[c])
-        kept_sum[c[keep]] += r.features()[keep]
+        keep = ~judged[c] | (s > floor[c])
+        drop = _rejected_masks(r, keep, floor, stats) if scope == "mask" and not keep.all() else None
+        f = r.features(drop)
+        keep &= np.linalg.norm(f, axis=1) > 0  # a cluster whose every mask was rejected in its owner
+        kept_sum[c[keep]] += f[keep]
         n_kept[c[keep]] += 1
     return _unit(kept_sum), n_views.astype(np.int32), n_kept.astype(np.int32)
+
+
+def _view_sums(records: Sequence[ViewRecord], m: int, d: int, weighted: bool):
+    """Per cluster its view count, Σ f_j (``weighted``: the mean; median ROFA) or Σ unit(f_j) (the
+    paper's ROFA), and Σ ‖f_j‖ (for median ROFA's weighted scores)."""
+    n_views = np.zeros(m, np.int64)
+    total = np.zeros((m, d), np.float64)
+    wsum = np.zeros(m, np.float64)
+    for r in records:
+        n_views[r.clusters] += 1
+        f = r.features()
+        if weighted:
+            total[r.clusters] += f
+            wsum[r.clusters] += np.linalg.norm(f, axis=1)
+        else:
+            total[r.clusters] += f / np.linalg.norm(f, axis=1, keepdims=True)
+    return n_views, total, wsum
+
+
+def _scores(u, own, w, c, total, wsum, n_views, center):
+    """(n,) ROFA scores of unit rows ``u`` against the other views of clusters ``c``: the mean cosine
+    ('mean') or the cosine weighted by the others' norms ('median': Σ_j≠i w_j cos / Σ_j≠i w_j).
+
+    The view itself (weight ``w``) is left out of the sums; ``own`` is the cosine of ``u`` with the
+    view's own feature (None: ``u`` is that feature, cosine 1).
+    """
+    own = 1.0 if own is None else own
+    dot = np.einsum("nd,nd->n", u, total[c])
+    if center == "median":
+        rest = wsum[c] - w
+        return (dot - w * own) / np.where(rest > 0, rest, 1.0)
+    return (dot - own) / np.maximum(n_views[c] - 1, 1)
+
+
+def _rejected_masks(r: ViewRecord, keep: np.ndarray, floor: np.ndarray, stats) -> np.ndarray | None:
+    """(K',) bool masks of the view that ROFA rejected in their owner (mask-scope ROFA, ours), or None.
+
+    A mask is rejected when ROFA rejected this view in the cluster holding most of the mask's
+    Gaussians (its owner), the owner took part of its view feature from it (ratio ≥ ratio_min), and
+    the mask's own feature, scored like a view of the owner against its other views, is under the
+    same floor. Then no cluster it labels (a two-view fragment that cannot judge it) takes it.
+    """
+    if r.owner is None:
+        raise InputError(None, "lift.rofa_scope='mask' needs view records with their mask owners")
+    cols = np.flatnonzero(r.owner >= 0)
+    cols = cols[~keep[r.owner[cols]]]
+    cols = cols[np.asarray(r.R[r.owner[cols], cols]).ravel() > 0] if cols.size else cols  # the owner took it
+    if cols.size == 0:
+        return None
+    rows = r.owner[cols]
+    f = r.features()[rows]
+    w = np.linalg.norm(f, axis=1)
+    uf = r.F[cols].astype(np.float64)
+    uf /= np.maximum(np.linalg.norm(uf, axis=1, keepdims=True), 1e-30)  # a zero feature scores 0
+    c = r.clusters[rows]
+    s = _scores(uf, np.einsum("nd,nd->n", uf, f / w[:, None]), w, c, *stats)
+    drop = np.zeros(r.owner.size, bool)
+    drop[cols[s <= floor[c]]] = True
+    return drop if drop.any() else None
 
 
 def _score_spread(cat_c: np.ndarray, cat_s: np.ndarray, n_views: np.ndarray, center: str):
@@ -289,6 +368,8 @@ def aggregate_features(
         raise InputError(None, f"lift.method must be 'rofa' or 'mean', got {cfg.method!r}")
     if cfg.rofa_center not in ("mean", "median"):
         raise InputError(None, f"lift.rofa_center must be 'mean' or 'median', got {cfg.rofa_center!r}")
+    if cfg.rofa_scope not in ("view", "mask"):
+        raise InputError(None, f"lift.rofa_scope must be 'view' or 'mask', got {cfg.rofa_scope!r}")
     cache = _cache_for(scene, cameras, views, hierarchy, cfg, hierarchy_cfg, render_cfg)
     keep = hierarchy.keep
     n_levels = hierarchy.n_levels
@@ -304,13 +385,13 @@ def aggregate_features(
             _, F = view.level(SAM_LEVELS[li])
             vcount = np.bincount(cl[li][vis], minlength=members[li].size).astype(np.float64)
             idx, lab = cache.labelled(li, v)
-            rec = view_record(idx, lab, cl[li], members[li], vcount, F, cfg.ratio_min, cfg.view_weight)
+            rec = view_record(idx, lab, cl[li], members[li], vcount, F, cfg.ratio_min, cfg.view_weight, cfg.rofa_scope == "mask")
             if rec is not None:
                 records[li].append(rec)
     dim = dim or 0
     feats, nv, nk, cos = [], [], [], []
     for li in range(n_levels):
-        f, a, b = rofa(records[li], members[li].size, dim, cfg.tau_lang, cfg.method, cfg.rofa_center)
+        f, a, b = rofa(records[li], members[li].size, dim, cfg.tau_lang, cfg.method, cfg.rofa_center, cfg.rofa_scope)
         feats.append(f)
         nv.append(a)
         nk.append(b)

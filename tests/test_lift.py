@@ -11,7 +11,7 @@ import scipy.sparse as sp
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent / "hierarchy"))
 from _scenes import boxes_scene, planted_views, ring_cameras, unit  # noqa: E402
-from reference.rofa import mean_loop, rofa_loop, view_features_loop  # noqa: E402
+from reference.rofa import mean_loop, rofa_loop, rofa_scoped_loop, view_features_loop  # noqa: E402
 
 from relags.config import HierarchyConfig, LiftConfig  # noqa: E402
 from relags.errors import InputError  # noqa: E402
@@ -131,6 +131,76 @@ def test_rofa_and_mean_match_the_loop_references(seed, tau, center):
         np.testing.assert_allclose(fmean[c], mean_loop(per[c]), rtol=1e-5, atol=1e-6)
     if tau < 1.5:
         assert dropped > 0, "a small tau must drop some views in this random set"
+
+
+def _fragment_level(rng, n_views=8, n_objects=4, p_outlier=0.2):
+    """A level of objects, each a body (cluster 2j, 40 Gaussians) and a fragment (2j + 1, 8), both
+    labelled by the object's mask j in the views that see them (the fragment in a few only), with
+    mask features near the object's and some replaced by outliers. Returns clusters, dense views
+    [(labels, visible, F)] and the object features."""
+    clusters = np.concatenate([np.full(40 if c % 2 == 0 else 8, c) for c in range(2 * n_objects)])
+    n, true, views = clusters.size, unit(rng.normal(size=(n_objects, 6))), []
+    for v in range(n_views):
+        visible = rng.random(n) < 0.9
+        visible[clusters % 2 == 1] &= rng.random() < 0.35  # fragments: seen whole in some views only
+        lab = np.where(visible & (rng.random(n) < 0.8), clusters // 2, -1)
+        lab[(lab >= 0) & (rng.random(n) < 0.1)] = rng.integers(0, n_objects)  # mask bleed
+        F = unit(true + rng.normal(0, 0.1, true.shape))
+        out = rng.random(n_objects) < p_outlier
+        F[out] = unit(rng.normal(size=(int(out.sum()), 6)))
+        views.append((lab, visible, F.astype(np.float32)))
+    return clusters, views, true
+
+
+def _lift_level(clusters, views, tau, center, scope):
+    m = int(clusters.max()) + 1
+    members = np.bincount(clusters, minlength=m).astype(np.float64)
+    recs = []
+    for lab, vis, F in views:
+        idx = np.flatnonzero(lab >= 0)
+        vcount = np.bincount(clusters[vis], minlength=m).astype(np.float64)
+        r = view_record(idx, lab[idx], clusters, members, vcount, F, 0.3, "labelled_share", owners=True)
+        if r is not None:
+            recs.append(r)
+    return rofa(recs, m, F.shape[1], tau, "rofa", center, scope)
+
+
+@pytest.mark.parametrize("center", ["mean", "median"])
+@pytest.mark.parametrize("seed,tau", [(0, 3.0), (1, 1.0), (2, 0.5), (3, 3.0)])
+def test_mask_scope_rofa_matches_the_loop_reference(seed, tau, center):
+    rng = np.random.default_rng(seed)
+    clusters, views, _ = _fragment_level(rng, n_views=10 if seed % 2 else 7)
+    for scope in ("view", "mask"):
+        feats, nv, nk = _lift_level(clusters, views, tau, center, scope)
+        ref = rofa_scoped_loop(clusters, views, tau, center, scope)
+        for c in range(feats.shape[0]):
+            f_ref, kept = ref.get(c, (None, 0))
+            assert nk[c] == kept, (scope, c)
+            if f_ref is None:
+                np.testing.assert_array_equal(feats[c], 0)
+            else:
+                np.testing.assert_allclose(feats[c], f_ref, rtol=1e-5, atol=1e-6)
+
+
+def test_mask_scope_rofa_takes_the_outlier_mask_off_the_fragments_the_owner_rejected_it_in():
+    # 8888's door: a fragment seen by 2 views cannot judge them; the body, seen by many, rejects the
+    # view whose door mask carries an outlier feature. Under 'mask' the fragment loses that view too.
+    rng = np.random.default_rng(11)
+    gain, dropped = [], 0
+    for _ in range(6):
+        clusters, views, true = _fragment_level(rng, n_views=10)
+        fv, _, kv = _lift_level(clusters, views, 3.0, "median", "view")
+        fm, _, km = _lift_level(clusters, views, 3.0, "median", "mask")
+        frag = np.arange(1, fv.shape[0], 2)
+        seen = np.linalg.norm(fm[frag], axis=1) > 0
+        frag = frag[seen]
+        gain.append(np.einsum("nd,nd->n", fm[frag], true[frag // 2]) - np.einsum("nd,nd->n", fv[frag], true[frag // 2]))
+        dropped += int((kv - km).sum())
+        body = np.arange(0, fv.shape[0], 2)
+        np.testing.assert_allclose(fm[body], fv[body], atol=1e-6)  # the bodies judged for themselves already
+    gain = np.concatenate(gain)
+    assert dropped > 0 and (gain > 0.05).sum() >= 2, "some fragments must lose an outlier view"
+    assert gain.min() > -0.05, "no fragment may move away from its object"
 
 
 def _planted_records(true, outliers, rng, n_good=12, noise=0.15):
@@ -292,11 +362,14 @@ def test_an_unknown_method_is_an_input_error(boxes):
         aggregate_features(scene, cams, clean, h, LiftConfig(method="median"))
     with pytest.raises(InputError, match="lift.rofa_center"):
         aggregate_features(scene, cams, clean, h, LiftConfig(rofa_center="mode"))
+    with pytest.raises(InputError, match="lift.rofa_scope"):
+        aggregate_features(scene, cams, clean, h, LiftConfig(rofa_scope="cluster"))
 
 
-def _changed_exactly_where_views_were_rejected(r, m):
-    """ROFA's and the mean's features differ exactly for the clusters with rejected views, and
-    ``baseline_cos`` is the cosine between the two; returns the number of changed clusters."""
+def _changed_exactly_where_views_were_rejected(r, m, scope="view"):
+    """ROFA's and the mean's features differ exactly for the clusters with rejected views (under
+    ``scope='mask'`` also where a kept view lost a rejected mask), and ``baseline_cos`` is the
+    cosine between the two; returns the number of changed clusters."""
     n_changed = 0
     for li in range(len(r.features)):
         changed = r.n_views_kept[li] < r.n_views[li]
@@ -304,7 +377,10 @@ def _changed_exactly_where_views_were_rejected(r, m):
         cos = np.einsum("md,md->m", r.features[li].astype(np.float64), m.features[li].astype(np.float64))
         seen = r.n_views[li] > 0
         step = np.abs(r.features[li] - m.features[li]).max(axis=1)
-        assert (step[changed] > 1e-5).all(), "every cluster with a rejected view has another feature"  # float32 rounding: ~1e-7
+        if scope == "view":
+            assert (step[changed] > 1e-5).all(), "every cluster with a rejected view has another feature"  # float32 rounding: ~1e-7
+        else:  # a kept view that lost a mask moves the feature too (one that lost all its masks, weighing 1e-4, may not)
+            changed |= seen & (cos < 1 - 1e-5)
         np.testing.assert_array_equal(r.features[li][~changed], m.features[li][~changed])  # the same sums
         np.testing.assert_allclose(r.baseline_cos[li][seen], cos[seen], atol=1e-5)
         np.testing.assert_allclose(m.baseline_cos[li][seen], 1.0, atol=1e-5)
@@ -314,9 +390,10 @@ def _changed_exactly_where_views_were_rejected(r, m):
 
 def test_rofa_changes_exactly_the_clusters_whose_planted_outlier_view_it_rejects(boxes):
     scene, _, cams, _, noisy, h, _ = boxes
-    r = aggregate_features(scene, cams, noisy, h, LiftConfig(method="rofa"))
     m = aggregate_features(scene, cams, noisy, h, LiftConfig(method="mean"))
-    assert _changed_exactly_where_views_were_rejected(r, m) > 0
+    for scope in ("view", "mask"):
+        r = aggregate_features(scene, cams, noisy, h, LiftConfig(method="rofa", rofa_scope=scope))
+        assert _changed_exactly_where_views_were_rejected(r, m, scope) > 0
 
 
 @pytest.mark.slow
@@ -337,7 +414,7 @@ def test_rofa_changes_exactly_the_clusters_with_rejected_views_on_a_generated_sc
     h = build_hierarchy(scene, cams, views, HierarchyConfig(), keep=prune_gaussians(scene, cams, PruneConfig()).kept)
     r = aggregate_features(scene, cams, views, h, LiftConfig(method="rofa", rofa_center=center))
     m = aggregate_features(scene, cams, views, h, LiftConfig(method="mean"))
-    n_changed = _changed_exactly_where_views_were_rejected(r, m)
+    n_changed = _changed_exactly_where_views_were_rejected(r, m, LiftConfig().rofa_scope)
     stats = rofa_stats(r.n_views, r.n_views_kept, r.baseline_cos, 3.0)
     assert n_changed > 0 and stats["rofa_changed_clusters"] == n_changed
     assert stats["rofa_rejected_views"] == sum(int((a - b).sum()) for a, b in zip(r.n_views, r.n_views_kept))

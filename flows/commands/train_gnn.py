@@ -99,7 +99,7 @@ def lift_rules() -> dict:
     from relags.config import RunConfig
 
     lift = RunConfig().lift
-    return {"view_weight": lift.view_weight, "rofa_center": lift.rofa_center}
+    return {"view_weight": lift.view_weight, "rofa_center": lift.rofa_center, "rofa_scope": lift.rofa_scope}
 
 
 def box_rules() -> dict:

@@ -7,7 +7,9 @@ Not a benchmark of the paper's: task ``diagnostics``, metrics (counts unless sta
   set's ``gt/parts.npy``), the mean over parts of the best IoU with a level-2 cluster;
 - ``rofa_views``: (cluster, view) features before ROFA, over all levels;
 - ``rofa_rejected_views``: of those, the ones ROFA rejected (0 for the mean baseline);
-- ``rofa_changed_clusters``: clusters with at least one rejected view;
+- ``rofa_changed_clusters``: clusters with at least one rejected view, or whose feature differs
+  from the mean baseline's (under ``lift.rofa_scope='mask'`` a view can lose a rejected mask and
+  stay);
 - ``rofa_rejectable_clusters``: clusters seen in at least :func:`min_views_to_reject` views, the
   only ones where ROFA can reject anything at this τ_lang;
 - ``rofa_max_views``: the most views any cluster has;
@@ -23,6 +25,8 @@ import math
 import numpy as np
 
 TASK = "diagnostics"
+_COS_SAME = 1e-5
+"""A cosine with the mean baseline within this of 1 is the same feature (float32 rounding is ~1e-7)."""
 
 COUNTS = ("rofa_views", "rofa_rejected_views", "rofa_changed_clusters", "rofa_rejectable_clusters", "rofa_max_views")
 """Metrics of this task that count things (the report shows them, takes no Δ of them)."""
@@ -58,6 +62,9 @@ def rofa_stats(n_views, n_kept, baseline_cos, tau: float | None) -> dict[str, fl
     nv = np.concatenate([np.asarray(a, np.int64) for a in n_views]) if len(n_views) else np.zeros(0, np.int64)
     nk = np.concatenate([np.asarray(a, np.int64) for a in n_kept]) if len(n_kept) else np.zeros(0, np.int64)
     changed = nk < nv
+    if baseline_cos is not None:  # mask-scope ROFA: a kept view that lost a mask changes the feature too
+        cos = np.concatenate([np.asarray(c, np.float64) for c in baseline_cos])
+        changed |= (nv > 0) & (cos < 1.0 - _COS_SAME)
     out = {
         "rofa_views": float(nv.sum()),
         "rofa_rejected_views": float((nv - nk).sum()),
@@ -67,7 +74,6 @@ def rofa_stats(n_views, n_kept, baseline_cos, tau: float | None) -> dict[str, fl
         "rofa_feature_change": math.nan,
     }
     if baseline_cos is not None and changed.any():
-        cos = np.concatenate([np.asarray(c, np.float64) for c in baseline_cos])
         out["rofa_feature_change"] = float(np.mean(1.0 - cos[changed]))
     return out
 

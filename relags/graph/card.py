@@ -7,7 +7,7 @@ from pathlib import Path
 
 
 # The lifting rules before they became settings (the paper's); a model.json that records none used these.
-_PAPER_LIFT = {"view_weight": "visible", "rofa_center": "mean"}
+_PAPER_LIFT = {"view_weight": "visible", "rofa_center": "mean", "rofa_scope": "view"}
 
 
 def pooled(rec: dict, names, k: int) -> float:

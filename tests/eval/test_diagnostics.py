@@ -42,9 +42,14 @@ def test_rofa_stats_count_rejections_and_average_the_feature_change_over_changed
     assert s["rofa_views"] == 35 and s["rofa_rejected_views"] == 3 and s["rofa_changed_clusters"] == 2
     assert s["rofa_rejectable_clusters"] == 2 and s["rofa_max_views"] == 20  # 12 and 20 views >= 11
     assert s["rofa_feature_change"] == pytest.approx(((1 - 0.99) + (1 - 0.97)) / 2, abs=1e-6)
-    none = rofa_stats(nv, nv, cos, 3.0)
-    assert none["rofa_rejected_views"] == 0 and math.isnan(none["rofa_feature_change"])
-    assert rofa_stats(nv, nv, cos, None)["rofa_rejectable_clusters"] == 0  # the mean baseline
+    same = [np.array([1.0, 1.0, 0.0], np.float32), np.array([1.0], np.float32)]
+    none = rofa_stats(nv, nv, same, 3.0)
+    assert none["rofa_rejected_views"] == 0 and none["rofa_changed_clusters"] == 0 and math.isnan(none["rofa_feature_change"])
+    assert rofa_stats(nv, nv, same, None)["rofa_rejectable_clusters"] == 0  # the mean baseline
+    # mask-scope ROFA: no view rejected, but a kept view lost a mask (cos 0.95): the cluster changed
+    lost = rofa_stats(nv, nv, [np.array([1.0, 0.95, 0.0], np.float32), np.array([1.0], np.float32)], 3.0)
+    assert lost["rofa_rejected_views"] == 0 and lost["rofa_changed_clusters"] == 1
+    assert lost["rofa_feature_change"] == pytest.approx(0.05, abs=1e-6)
 
 
 def test_part_match_iou_is_the_mean_of_the_loop_references_best_matches():

@@ -45,15 +45,17 @@ def test_the_card_names_the_lifting_rule_of_its_processed_training_scenes():
 
     meta = json.loads(SHIPPED_MODEL.with_suffix(".json").read_text())
     lift = RunConfig().lift
-    assert lift_rules() == {"view_weight": lift.view_weight, "rofa_center": lift.rofa_center}
-    # the shipped model was trained on features lifted with the paper's visible-share weights and ROFA
+    assert lift_rules() == {"view_weight": lift.view_weight, "rofa_center": lift.rofa_center, "rofa_scope": lift.rofa_scope}
+    # the shipped model was trained on features lifted with the paper's visible-share weights and
+    # ROFA; its model.json predates the scope setting, which was the paper's per-view verdict then
     assert meta["training"]["data"]["lift"] == {"view_weight": "visible", "rofa_center": "mean"}
-    paper = "lifted with `lift.view_weight=visible`, `lift.rofa_center=mean`"
+    paper = "lifted with `lift.view_weight=visible`, `lift.rofa_center=mean`, `lift.rofa_scope=view`"
     assert f"- Node features of those scenes {paper} (docs/hierarchy.md)." in render_model_card(meta)
     meta["training"]["data"].pop("lift")
     assert f"{paper} (models from before that setting record none" in render_model_card(meta)
     meta["training"]["data"]["lift"] = lift_rules()
-    assert f"lifted with `lift.view_weight={lift.view_weight}`, `lift.rofa_center={lift.rofa_center}` (docs" in render_model_card(meta)
+    ours = ", ".join(f"`lift.{k}={v}`" for k, v in lift_rules().items())
+    assert f"lifted with {ours} (docs" in render_model_card(meta)
 
 
 def test_the_card_names_the_box_rule_of_its_processed_training_scenes():

@@ -37,7 +37,9 @@ then after boxes fitted to the opaque members (``graph.box_opacity``; the model 
 member): 0.861. Session 16 regenerated them after floaters leave the clusters they float near
 (``hierarchy.floater_opacity``; their featureless companions are nodes of the graphs): 0.858.
 Session 22 regenerated them after a view's weight in lifting took the cluster's share of its masks
-(``lift.view_weight=labelled_share``): 0.900 (0.912 on the graphs before)."""
+(``lift.view_weight=labelled_share``): 0.900 (0.912 on the graphs before). Session 23 regenerated them
+after ROFA's verdicts took mask scope (``lift.rofa_scope=mask``): 0.900 again (2 of the 3 scenes' features
+moved by up to 0.014)."""
 
 
 def test_the_shipped_model_and_its_card_are_in_the_package():
