@@ -334,16 +334,18 @@ def bench_cpu_parts(n: int, n_views: int, cells=(12, 8, 4), seed: int = 0, old_d
             recs = []
             for v in range(n_views):
                 vc = np.bincount(cl[cache.visible_mask(v)], minlength=members.size).astype(np.float64)
-                r = view_record(*cache.labelled(li, v), cl, members, vc, feats[v][li], lcfg.ratio_min)
+                r = view_record(*cache.labelled(li, v), cl, members, vc, feats[v][li], lcfg.ratio_min, lcfg.view_weight, True)
                 if r is not None:
                     recs.append(r)
             out.append((recs, members.size))
         return out
 
     per_level = st.run("lift_records", lift_records)
-    # ROFA on the same records: the default (median and MAD) and the paper's mean and σ, same run
-    st.run("lift_rofa", lambda: [rofa(recs, m, 16, lcfg.tau_lang, "rofa", lcfg.rofa_center) for recs, m in per_level])
-    st.run("lift_rofa_paper", lambda: [rofa(recs, m, 16, lcfg.tau_lang, "rofa", "mean") for recs, m in per_level])
+    # ROFA on the same records: the default (median and MAD, mask scope), per-view verdicts, and the
+    # paper's mean and σ per view, same run
+    st.run("lift_rofa", lambda: [rofa(recs, m, 16, lcfg.tau_lang, "rofa", lcfg.rofa_center, lcfg.rofa_scope) for recs, m in per_level])
+    st.run("lift_rofa_view", lambda: [rofa(recs, m, 16, lcfg.tau_lang, "rofa", lcfg.rofa_center, "view") for recs, m in per_level])
+    st.run("lift_rofa_paper", lambda: [rofa(recs, m, 16, lcfg.tau_lang, "rofa", "mean", "view") for recs, m in per_level])
     cache_mb = sum(a.nbytes for lv in idx for a in lv) + sum(a.nbytes for lv in lab for a in lv)
     res = {
         "mode": "cpu-parts (planted traces, no rasteriser)",

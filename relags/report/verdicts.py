@@ -43,7 +43,7 @@ def _rofa_evidence(means: pd.DataFrame, variant: str, tau: float | None) -> str:
     text = f"{variant}: ROFA rejected {_num(rej, 1)} of {_num(views, 1)} (cluster, view) features per scene"
     if rej > 0:
         fc = _diag(means, variant, "rofa_feature_change")
-        return text + f" in {_num(changed, 1)} clusters (mean 1 − cos to the mean baseline there {_num(fc, 4)})"
+        return text + f", which changed {_num(changed, 1)} clusters' features (mean 1 − cos to the mean baseline there {_num(fc, 4)})"
     rejectable, most = _diag(means, variant, "rofa_rejectable_clusters"), _diag(means, variant, "rofa_max_views")
     if tau is None:
         return text
