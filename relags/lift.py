@@ -14,8 +14,7 @@ share. ``lift.rofa_scope='mask'`` (ours) also leaves a mask that ROFA rejected i
 owning it out of every other cluster it labels in that view. The 'mean' baseline (THGS) is
 normalise(Σ f_m).
 
-Memory is O(Σ_m nnz(R_m) + Σ_m K_m·D + M·D): no (cluster, view, D) array and no masks × Gaussians
-matrix is built; view features are recomputed from the sparse R_m in each of ROFA's passes.
+Memory is O(Σ_m nnz(R_m) + Σ_m K_m·D + M·D): view features are recomputed from the sparse R_m.
 """
 
 from __future__ import annotations
@@ -72,9 +71,8 @@ class ViewRecord:
         R: (n, K') CSR ratios over the K' masks used.
         F: (K', D) float32 feature rows of those masks.
         scale: (n,) float64 share of members that scales the view (visible or labelled ones, ``lift.view_weight``).
-        owner: (K',) int64 per mask used, the row of the cluster holding most of the Gaussians the
-            view labels with it (−1 when that cluster gets no feature from this view), for mask-scope
-            ROFA (``lift.rofa_scope='mask'``); None when not computed.
+        owner: (K',) int64 per mask, the row of the cluster holding most of the Gaussians it labels (−1
+            when that cluster gets no feature here), for ``lift.rofa_scope='mask'``; None when not computed.
     """
 
     clusters: np.ndarray
@@ -84,15 +82,17 @@ class ViewRecord:
     owner: np.ndarray | None = None
 
     def features(self, drop: np.ndarray | None = None) -> np.ndarray:
-        """(n, D) float64 view features f_m = normalise(R·F) × scale; ``drop`` (K',) bool masks left
-        out of R (rows with nothing left are 0)."""
-        R = self.R if drop is None else self.R @ sp.diags((~drop).astype(np.float64))
-        g = np.asarray(R @ self.F.astype(np.float64))
+        """(n, D) float64 f_m = normalise(R·F) × scale; ``drop``: (K',) bool masks left out (empty rows 0)."""
+        if drop is None:  # every row has a feature (view_record dropped those that cancel out)
+            g = np.asarray(self.R @ self.F.astype(np.float64))
+            return g / np.linalg.norm(g, axis=1, keepdims=True) * self.scale[:, None]
+        g = np.asarray(self.R @ sp.diags((~drop).astype(np.float64)) @ self.F.astype(np.float64))
         nrm = np.linalg.norm(g, axis=1, keepdims=True)
         return np.divide(g, nrm, out=np.zeros_like(g), where=nrm > 0) * self.scale[:, None]
 
 
 _VIEW_WEIGHTS = ("visible", "labelled", "labelled_share")
+_ROFA_SCOPES = ("view", "mask")
 
 
 def view_record(
@@ -191,9 +191,8 @@ def rofa(
         return _unit(total), n_views.astype(np.int32), n_views.astype(np.int32)
     if method != "rofa":
         raise InputError(None, f"lift.method must be 'rofa' or 'mean', got {method!r}")
-    if scope not in ("view", "mask"):
-        raise InputError(None, f"lift.rofa_scope must be 'view' or 'mask', got {scope!r}")
-    # s_i = mean cosine to the others = (u_i·Σu − 1) / (n − 1).
+    if scope not in _ROFA_SCOPES:
+        raise InputError(None, f"lift.rofa_scope must be one of {', '.join(_ROFA_SCOPES)}, got {scope!r}")
     stats = (total, wsum, n_views, center)
     scores = []
     for r in records:
@@ -211,9 +210,11 @@ def rofa(
     for r, s in zip(records, scores):
         c = r.clusters
         keep = ~judged[c] | (s > floor[c])
-        drop = _rejected_masks(r, keep, floor, stats) if scope == "mask" and not keep.all() else None
-        f = r.features(drop)
-        keep &= np.linalg.norm(f, axis=1) > 0  # a cluster whose every mask was rejected in its owner
+        f = r.features()
+        drop = _rejected_masks(r, f, keep, floor, stats) if scope == "mask" and not keep.all() else None
+        if drop is not None:
+            f = r.features(drop)
+            keep &= np.linalg.norm(f, axis=1) > 0  # a cluster whose every mask was rejected in its owner
         kept_sum[c[keep]] += f[keep]
         n_kept[c[keep]] += 1
     return _unit(kept_sum), n_views.astype(np.int32), n_kept.astype(np.int32)
@@ -251,8 +252,8 @@ def _scores(u, own, w, c, total, wsum, n_views, center):
     return (dot - own) / np.maximum(n_views[c] - 1, 1)
 
 
-def _rejected_masks(r: ViewRecord, keep: np.ndarray, floor: np.ndarray, stats) -> np.ndarray | None:
-    """(K',) bool masks of the view that ROFA rejected in their owner (mask-scope ROFA, ours), or None.
+def _rejected_masks(r: ViewRecord, f: np.ndarray, keep: np.ndarray, floor: np.ndarray, stats) -> np.ndarray | None:
+    """(K',) bool masks ROFA rejected in their owner (mask-scope ROFA, ours; ``f`` the view features), or None.
 
     A mask is rejected when ROFA rejected this view in the cluster holding most of the mask's
     Gaussians (its owner), the owner took part of its view feature from it (ratio ≥ ratio_min), and
@@ -267,7 +268,7 @@ def _rejected_masks(r: ViewRecord, keep: np.ndarray, floor: np.ndarray, stats) -
     if cols.size == 0:
         return None
     rows = r.owner[cols]
-    f = r.features()[rows]
+    f = f[rows]
     w = np.linalg.norm(f, axis=1)
     uf = r.F[cols].astype(np.float64)
     uf /= np.maximum(np.linalg.norm(uf, axis=1, keepdims=True), 1e-30)  # a zero feature scores 0
@@ -368,7 +369,7 @@ def aggregate_features(
         raise InputError(None, f"lift.method must be 'rofa' or 'mean', got {cfg.method!r}")
     if cfg.rofa_center not in ("mean", "median"):
         raise InputError(None, f"lift.rofa_center must be 'mean' or 'median', got {cfg.rofa_center!r}")
-    if cfg.rofa_scope not in ("view", "mask"):
+    if cfg.rofa_scope not in _ROFA_SCOPES:
         raise InputError(None, f"lift.rofa_scope must be 'view' or 'mask', got {cfg.rofa_scope!r}")
     cache = _cache_for(scene, cameras, views, hierarchy, cfg, hierarchy_cfg, render_cfg)
     keep = hierarchy.keep
